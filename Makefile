@@ -1,0 +1,47 @@
+# Two commands: `make sim` (the main job) and `make test` (the whole suite).
+# Both build .venv with the pinned wheels, the csea_msgs interface package and this package.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+# DDS stays on this machine; a user may override either variable.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export ROS_DOMAIN_ID ?= 42
+export MPLBACKEND ?= Agg
+SCENARIO ?= thesis_sim
+PYTEST_ARGS ?=
+
+.PHONY: all venv sim test lint bench clean
+all: test
+
+$(VENV)/.deps: requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip==24.3.1 setuptools==75.6.0 wheel==0.45.1
+	$(PY) -m pip install --quiet -r requirements.txt
+	touch $@
+
+$(VENV)/.msgs: $(VENV)/.deps $(shell find msg_defs -type f 2>/dev/null) scripts/build_interfaces.sh
+	bash scripts/build_interfaces.sh $(VENV)
+	touch $@
+
+$(VENV)/.pkg: $(VENV)/.msgs setup.py setup.cfg package.xml $(shell find csea_ros config -type f -not -name '*.pyc' 2>/dev/null)
+	CSEA_ROS_PIP_LAYOUT=1 $(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
+	rm -rf build/lib build/bdist* *.egg-info
+	touch $@
+
+venv: $(VENV)/.pkg
+
+sim: venv
+	$(PY) -m csea_ros.cli.sim --scenario $(SCENARIO) --out runs
+
+test: venv
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+lint: venv
+	$(VENV)/bin/ruff check csea_ros test benchmarks
+
+bench: venv
+	$(PY) benchmarks/run_all.py
+
+clean:
+	rm -rf $(VENV) build runs .pytest_cache
