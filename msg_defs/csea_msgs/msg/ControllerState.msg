@@ -1,0 +1,35 @@
+# Internal state of the knee controller, published for logging and monitoring.
+# Units are SI (REP 103).
+
+# Fault codes (field `fault_code`).
+uint16 FAULT_NONE=0                  # no fault
+uint16 FAULT_STALE_STATE=1           # joint state input too old
+uint16 FAULT_STALE_REFERENCE=2       # knee reference input too old
+uint16 FAULT_BAD_INPUT=3             # non-finite or out-of-range input
+uint16 FAULT_ESTOP=4                 # emergency stop requested
+uint16 FAULT_LIMIT=5                 # angle, velocity or torque limit exceeded
+uint16 FAULT_OSCILLATION_IN_STANCE=6 # oscillation detected while the brake holds in stance
+
+std_msgs/Header header               # stamp: control cycle time; frame_id: unused
+uint8 fsm_state                      # controller finite-state-machine state 1, 2 or 3; 0 = none
+bool brake_engaged                   # true if the brake is engaged (locked)
+
+# Tracking errors (reference minus measurement).
+float64 knee_error                   # knee angle error (rad)
+float64 actuator_error               # actuator angle error (rad)
+float64 actuator_velocity_error      # actuator angular velocity error (rad/s)
+
+# Control input and the parts of the torque command.
+float64 control_input                # control input u_ci (N m)
+float64 torque_command               # total motor torque command at the gear output (N m)
+float64 torque_impedance             # impedance (stiffness and damping) part (N m)
+float64 torque_friction_compensation # friction compensation part (N m)
+float64 torque_inertia_shaping       # inertia shaping part (N m)
+
+float64 spring_torque_estimate       # estimated series spring torque on the leg (N m)
+float64 mechanical_power             # mechanical power at the actuator output (W)
+float64 electrical_power             # electrical power drawn by the motor (W)
+float64 storage_function             # passivity storage function, Eq. 6.16 (J)
+
+uint16 fault_code                    # active fault, one of FAULT_* above; 0 = none
+string fault_reason                  # human-readable reason for the active fault; empty if none
