@@ -1,0 +1,325 @@
+"""``recorder``: record ROS 2 topics as raw CDR into a crash-safe MCAP file.
+
+Thin rclpy shell around :class:`csea_ros.recording.mcap_recorder.McapRecorder`::
+
+    python -m csea_ros.recording.recorder_node --ros-args -p output_path:=run.mcap \\
+        -p topics:='[joint_states, estop]' -p metadata_json:='{"scenario": "thesis_sim"}'
+
+Type of each topic, first match wins: the ``types`` parameter (parallel to ``topics``), the ROS
+graph (``get_topic_names_and_types``, waiting at most ``discovery_timeout_s``), then the documented
+type of one of our own topic names (:data:`KNOWN_TYPES`, so the recorder can start before the
+nodes it records). Every type is resolved (schema text and Python class) before the output file is
+created: an unknown or unresolvable type exits with status 2 and writes nothing.
+SIGINT / SIGTERM close the file properly (summary, footer) and exit 0.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import signal
+import sys
+import time
+from collections.abc import Callable
+from types import FrameType
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from csea_ros.recording.mcap_recorder import (
+    DEFAULT_CHUNK_SIZE,
+    DEFAULT_MAX_CHUNK_INTERVAL_S,
+    McapRecorder,
+    RecorderError,
+)
+from csea_ros.recording.schemas import (
+    UnknownMessageTypeError,
+    message_definition,
+    normalize_type_name,
+    split_type_name,
+)
+
+__all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderConfigError', 'RecorderNode', 'main',
+           'resolve_message_class']
+
+NODE_NAME = 'recorder'
+DEFAULT_TOPICS = ['joint_states', 'imu', 'ground_contact', 'reference', 'gait_phase',
+                  'actuator_command', 'controller_state', '/diagnostics', 'estop',
+                  'high_level/command']
+# Documented types of our topics (ARCHITECTURE.md), used when the graph does not (yet) show a
+# topic. Keys are the names as given in ``topics`` (before namespace resolution).
+KNOWN_TYPES = {
+    'joint_states': 'sensor_msgs/msg/JointState',
+    'imu': 'sensor_msgs/msg/Imu',
+    'ground_contact': 'csea_msgs/msg/GroundContact',
+    'reference': 'csea_msgs/msg/KneeReference',
+    'gait_phase': 'csea_msgs/msg/GaitPhase',
+    'actuator_command': 'csea_msgs/msg/ActuatorCommand',
+    'controller_state': 'csea_msgs/msg/ControllerState',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    'estop': 'std_msgs/msg/Bool',
+    'high_level/command': 'csea_msgs/msg/HighLevelCommand',
+    '/clock': 'rosgraph_msgs/msg/Clock',
+}
+EXIT_OK = 0
+EXIT_RUNTIME_ERROR = 1
+EXIT_CONFIG_ERROR = 2
+
+
+class RecorderConfigError(RuntimeError):
+    """The recorder cannot start: bad parameter, unknown or unresolvable topic type."""
+
+
+def resolve_message_class(type_name: str) -> type:
+    """Python class of an installed message type (``pkg/msg/Type``), clear error if missing."""
+    pkg, name = split_type_name(type_name)
+    try:
+        module = importlib.import_module(f'{pkg}.msg')
+    except ImportError as err:
+        raise UnknownMessageTypeError(
+            f'unknown message type {pkg}/msg/{name}: Python package {pkg}.msg cannot be imported '
+            f'({err})') from None
+    cls = getattr(module, name, None)
+    if not isinstance(cls, type):
+        raise UnknownMessageTypeError(
+            f'unknown message type {pkg}/msg/{name}: {pkg}.msg has no message {name}')
+    return cls
+
+
+def _descriptor(description: str, kind: int, read_only: bool = True) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, type=kind, read_only=read_only)
+
+
+class RecorderNode(Node):
+    """Subscribes raw to the configured topics and writes every message to MCAP.
+
+    Raises :class:`RecorderConfigError` from the constructor when it cannot start; the output
+    file is created only after every topic's type has been resolved.
+    """
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **node_kwargs)
+        p_str, p_arr = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_STRING_ARRAY
+        p_int, p_dbl = ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE
+        p_bool = ParameterType.PARAMETER_BOOL
+        self.declare_parameter('topics', list(DEFAULT_TOPICS), _descriptor(
+            'Topics to record; relative names resolve in the node namespace.', p_arr))
+        self.declare_parameter('types', [''], _descriptor(
+            'Message types parallel to topics (pkg/msg/Type); empty or [""]: discover.', p_arr))
+        self.declare_parameter('output_path', '', _descriptor(
+            'Output .mcap file (must not exist); empty: recording_<UTC time>.mcap.', p_str))
+        self.declare_parameter('overwrite', False, _descriptor(
+            'Allow replacing an existing output file.', p_bool))
+        self.declare_parameter('compression', 'zstd', _descriptor(
+            'Chunk compression: zstd, lz4 or none.', p_str))
+        self.declare_parameter('chunk_size', DEFAULT_CHUNK_SIZE, _descriptor(
+            'A chunk is closed (and flushed) when its uncompressed size exceeds this (bytes).',
+            p_int))
+        self.declare_parameter('max_chunk_interval_s', DEFAULT_MAX_CHUNK_INTERVAL_S, _descriptor(
+            'A chunk is closed at the latest this long after its first message (s); 0: off.',
+            p_dbl))
+        self.declare_parameter('fsync', False, _descriptor(
+            'fsync after each chunk (survives power loss, not only a killed process).', p_bool))
+        self.declare_parameter('metadata_json', '{}', _descriptor(
+            'JSON object stored as the run metadata (non-string values are JSON-encoded).', p_str))
+        self.declare_parameter('discovery_timeout_s', 2.0, _descriptor(
+            'Longest wait for topics without a given type to appear in the graph (s).', p_dbl))
+        self.declare_parameter('qos_depth', 1000, _descriptor(
+            'Subscription history depth (keep_last).', p_int))
+
+        topics = list(self.get_parameter('topics').value or [])
+        types = [t for t in (self.get_parameter('types').value or []) if t]
+        if not topics:
+            raise RecorderConfigError('parameter topics is empty: nothing to record')
+        if types and len(types) != len(topics):
+            raise RecorderConfigError(
+                f'parameter types has {len(types)} entries but topics has {len(topics)}; give '
+                'one type per topic or none at all')
+        depth = int(self.get_parameter('qos_depth').value)
+        if depth <= 0:
+            raise RecorderConfigError(f'qos_depth must be positive, got {depth}')
+        metadata = self._parse_metadata(str(self.get_parameter('metadata_json').value))
+
+        resolved = [self._resolve_name(t) for t in topics]
+        if len(set(resolved)) != len(resolved):
+            raise RecorderConfigError(f'topics resolve to duplicate names: {resolved}')
+        given = dict(zip(resolved, types, strict=True)) if types else {}
+        type_of = self._resolve_types(topics, resolved, given)
+        classes: dict[str, type] = {}
+        for name, type_name in type_of.items():
+            try:
+                message_definition(type_name)          # schema text must be buildable
+                classes[name] = resolve_message_class(type_name)
+            except UnknownMessageTypeError as err:
+                raise RecorderConfigError(f'topic {name}: {err}') from None
+
+        output = str(self.get_parameter('output_path').value) or time.strftime(
+            'recording_%Y%m%dT%H%M%SZ.mcap', time.gmtime())
+        use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        metadata.setdefault('recorder.topics', json.dumps(type_of, sort_keys=True))
+        metadata.setdefault('recorder.start_unix_ns', str(time.time_ns()))
+        metadata.setdefault('recorder.use_sim_time', str(use_sim_time).lower())
+        metadata.setdefault('recorder.log_time', 'ros_time' if use_sim_time else 'receive_time')
+        try:
+            self.recorder = McapRecorder(
+                output, metadata,
+                chunk_size=int(self.get_parameter('chunk_size').value),
+                compression=str(self.get_parameter('compression').value),
+                max_chunk_interval_s=float(self.get_parameter('max_chunk_interval_s').value),
+                fsync=bool(self.get_parameter('fsync').value),
+                overwrite=bool(self.get_parameter('overwrite').value))
+        except (RecorderError, OSError) as err:
+            raise RecorderConfigError(str(err)) from None
+        for name, type_name in type_of.items():
+            self.recorder.add_topic(name, type_name)
+
+        # Reliable: a reliable publisher then retransmits instead of losing samples (a
+        # best-effort publisher still matches nothing here: DDS would refuse the pair, so QoS of
+        # such topics must be reliable). keep_last 1000: at 1 kHz a full second of buffering
+        # while the executor is busy compressing and flushing a chunk, or stalled by GC or disk.
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+        self._subscriptions_raw = [
+            self.create_subscription(classes[name], name, self._make_callback(name), qos,
+                                     raw=True)
+            for name in type_of]
+        self.get_logger().info(
+            f'recording {len(type_of)} topics to {self.recorder.path}: '
+            + ', '.join(f'{n} [{t}]' for n, t in type_of.items()))
+
+    # -- configuration helpers ---------------------------------------------------------------
+    def _resolve_name(self, topic: str) -> str:
+        try:
+            return self.resolve_topic_name(topic)
+        except Exception as err:  # rclpy raises several types for invalid names
+            raise RecorderConfigError(f'invalid topic name {topic!r}: {err}') from None
+
+    @staticmethod
+    def _parse_metadata(text: str) -> dict[str, str]:
+        try:
+            raw = json.loads(text or '{}')
+        except json.JSONDecodeError as err:
+            raise RecorderConfigError(f'metadata_json is not valid JSON: {err}') from None
+        if not isinstance(raw, dict):
+            raise RecorderConfigError('metadata_json must be a JSON object')
+        return {str(k): v if isinstance(v, str) else json.dumps(v, sort_keys=True)
+                for k, v in raw.items()}
+
+    def _resolve_types(self, topics: list[str], resolved: list[str],
+                       given: dict[str, str]) -> dict[str, str]:
+        out: dict[str, str] = {}
+        for name, type_name in given.items():
+            try:
+                out[name] = normalize_type_name(type_name)
+            except UnknownMessageTypeError as err:
+                raise RecorderConfigError(f'topic {name}: {err}') from None
+        if given:
+            return out
+        timeout = max(0.0, float(self.get_parameter('discovery_timeout_s').value))
+        deadline = time.monotonic() + timeout
+        graph: dict[str, list[str]] = {}
+        while True:
+            graph = dict(self.get_topic_names_and_types())
+            if all(name in graph for name in resolved) or time.monotonic() >= deadline:
+                break
+            time.sleep(0.05)
+        for topic, name in zip(topics, resolved, strict=True):
+            found = graph.get(name, [])
+            if len(found) > 1:
+                raise RecorderConfigError(
+                    f'topic {name} is published with several types {found}; set types')
+            if found:
+                out[name] = normalize_type_name(found[0])
+            elif topic in KNOWN_TYPES:
+                out[name] = KNOWN_TYPES[topic]
+            else:
+                raise RecorderConfigError(
+                    f'type of topic {name} cannot be resolved: not in the graph after '
+                    f'{timeout:g} s and not one of the known topics; set the types parameter')
+        return out
+
+    def _make_callback(self, name: str) -> Callable[[bytes], None]:
+        clock = self.get_clock()
+        write = self.recorder.write
+
+        def callback(data: bytes) -> None:
+            stamp = clock.now().nanoseconds   # receive time, or /clock time with use_sim_time
+            write(name, data, stamp, stamp)
+        return callback
+
+    # -- shutdown ----------------------------------------------------------------------------
+    def close(self) -> None:
+        """Stop subscriptions and close the file (summary + footer). Idempotent."""
+        for sub in self._subscriptions_raw:
+            self.destroy_subscription(sub)
+        self._subscriptions_raw = []
+        if not self.recorder.closed:
+            self.recorder.close()
+            counts = self.recorder.message_counts
+            self.get_logger().info(
+                f'closed {self.recorder.path}: {sum(counts.values())} messages ('
+                + ', '.join(f'{k}: {v}' for k, v in counts.items()) + ')')
+
+
+def _make_executor() -> Executor:
+    try:
+        from rclpy.experimental import EventsExecutor  # Kilted, recent Jazzy
+    except ImportError:
+        return SingleThreadedExecutor()
+    return EventsExecutor()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``recorder`` executable. Returns the process exit status."""
+    stop = {'signal': None}
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        stop['signal'] = signum
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        rclpy.init(args=args if args is not None else sys.argv,
+                   signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # bad --ros-args: rclpy reports RCLError
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        print(f'[recorder] error: cannot initialise ROS: {err}', file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR
+    node: RecorderNode | None = None
+    status = EXIT_OK
+    try:
+        try:
+            node = RecorderNode()
+        except RecorderConfigError as err:
+            print(f'[recorder] error: {err}', file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
+        executor = _make_executor()
+        executor.add_node(node)
+        try:
+            while stop['signal'] is None and rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)
+                node.recorder.tick()
+        except Exception as err:  # disk full, ...: keep what is written, exit non-zero
+            print(f'[recorder] error while recording: {err!r}', file=sys.stderr, flush=True)
+            status = EXIT_RUNTIME_ERROR
+        finally:
+            executor.remove_node(node)
+            node.close()
+            executor.shutdown()
+        return status
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
