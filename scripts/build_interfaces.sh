@@ -50,6 +50,7 @@ PY_INCLUDE="$("$PY" -c 'import sysconfig; print(sysconfig.get_path("include"))')
 log "installing build wheels from $(basename "$REQ")"
 "$PY" -m pip install --quiet --disable-pip-version-check -r "$REQ"
 NUMPY_INCLUDE="$("$PY" -c 'import numpy; print(numpy.get_include())')"
+t_wheels=$SECONDS
 "$PY" -c 'import catkin_pkg, em, lark, ament_package' \
     || die "build Python modules missing from the venv (catkin_pkg, empy, lark, ament_package)"
 
@@ -103,6 +104,7 @@ cmake -S "$SRC" -B "$BUILD" \
     -DCMAKE_BUILD_TYPE=Release >"$BUILD/configure.log" 2>&1 \
     || { tail -n 40 "$BUILD/configure.log" >&2; die "cmake configure failed (full log: $BUILD/configure.log)"; }
 echo "$KEY" >"$BUILD/.build_key"
+t_configure=$SECONDS
 
 jobs="$(nproc 2>/dev/null || echo 2)"
 log "building with $jobs job(s)"
@@ -120,4 +122,6 @@ m = ActuatorCommand(motor_torque=1.5, mode=ActuatorCommand.MODE_IMPEDANCE)
 assert deserialize_message(serialize_message(m), ActuatorCommand) == m
 ' || die "csea_msgs was installed but does not import/serialize in $VENV"
 
-log "csea_msgs installed into $VENV in $((SECONDS - start)) s"
+log "csea_msgs installed into $VENV in $((SECONDS - start)) s" \
+    "(wheels+checks $((t_wheels - start)) s, configure $((t_configure - t_wheels)) s," \
+    "build+install+smoke $((SECONDS - t_configure)) s)"

@@ -1,5 +1,6 @@
 # Reference trajectory sample for the knee joint and the series-elastic actuator.
-# Units are SI (REP 103); angles follow the knee convention of the URDF (flexion positive).
+# Units are SI (REP 103); knee flexion is positive for angles, and torques are positive in the
+# flexion direction (the thesis convention).
 # header.stamp is the time this reference applies to.
 
 std_msgs/Header header           # stamp: time the reference applies to; frame_id: unused
