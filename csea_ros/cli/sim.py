@@ -1,0 +1,153 @@
+"""csea-sim: run a scenario of the thesis in process (no ROS) and summarise it.
+
+    csea-sim --scenario thesis_sim [--set key=value ...] [--seed N]
+             [--json PATH] [--plot PATH] [--csv PATH] [--out DIR] [--sweep | --no-sweep]
+
+``--set`` addresses the merged scenario document with dotted keys, for example
+``reference.cycle_period_s=1.0``, ``reference.subject_mass_kg=90``, ``cycles=5``,
+``params.actuator.stiffness_nm_per_rad=300``, ``params.controller.fsm.trigger=cycle_time``,
+``disturbance.torque_noise_std_nm=0.5``.  Unknown keys and invalid values are rejected with the
+key's name.  ``--out DIR`` writes ``DIR/<scenario>-<time>/{summary.json,plot.png}``.
+Scenarios with a ``sweep`` (bench_sine, bench_gait) run every value unless ``--no-sweep``.
+Exit code 0 when the run is stable, 1 when it is not, 2 on bad input.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from ..model.electrical import power_series
+from ..model.params import ParameterError
+from ..model.scenario import Scenario, list_scenarios, load_scenario, parse_set
+from ..model.simulation import LOG_COLUMNS, RunLog, combine_sweep, simulate, summarise
+
+
+def _fmt(v: float | None, digits: int = 3) -> str:
+    return '-' if v is None else f'{v:.{digits}f}'
+
+
+def format_summary(s: dict) -> str:
+    e = s['energy_per_cycle_j']
+    k = s['knee_error_max_deg']
+    a = s['actuator_error_max_deg']
+    f = s['fsm_time_fraction']
+    lines = [
+        f"scenario {s['scenario']}  seed {s['seed']}  {s['duration_s']:.2f} s simulated  "
+        f"{s['cycles']} cycles analysed  stable: {'yes' if s['stable'] else 'NO'}",
+        '                       stance    swing      all',
+        f"  knee error max deg   {_fmt(k['stance']):>7}  {_fmt(k['swing']):>7}  "
+        f"{_fmt(k['all']):>7}",
+        f"  actuator error deg   {_fmt(a['stance']):>7}  {_fmt(a['swing']):>7}  "
+        f"{_fmt(a['all']):>7}",
+        f"  energy per cycle J: electrical {_fmt(e['electrical'], 2)}, with recuperation "
+        f"{_fmt(e['electrical_with_recuperation'], 2)}, brake {_fmt(e['brake'], 2)}, "
+        f"motor {_fmt(e['motor'], 2)}",
+        f"  peak motor torque {s['peak_motor_torque_nm']:.2f} N m, peak electrical power "
+        f"{s['peak_electrical_power_w']:.1f} W",
+        '  time in FSM state: ' + ', '.join(f'{n}: {100 * v:.1f} %' for n, v in f.items()),
+    ]
+    for run in s.get('sweep', {}).get('runs', []):
+        lines.append(f"    {s['sweep']['key']} = {run['value']:g}: actuator error "
+                     f"{_fmt(run['actuator_error_max_deg']['all'])} deg, knee error "
+                     f"{_fmt(run['knee_error_max_deg']['all'])} deg, energy per cycle "
+                     f"{_fmt(run['energy_per_cycle_j']['electrical'], 2)} J")
+    return '\n'.join(lines)
+
+
+def write_csv(log: RunLog, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open('w', newline='', encoding='utf-8') as fh:
+        w = csv.writer(fh)
+        w.writerow(LOG_COLUMNS)
+        cols = [log.columns[c] for c in LOG_COLUMNS]
+        for i in range(len(log)):
+            w.writerow([f'{c[i]:.9g}' for c in cols])
+
+
+def write_plot(log: RunLog, path: Path) -> Path:
+    from ..analysis.plots import plot_run
+    c = log.columns
+    power = power_series(log.scenario.params, c['torque_command'], c['actuator_velocity'],
+                         c['brake_engage'] > 0.5)
+    return plot_run(c, power.total_w, path, title=log.scenario.name)
+
+
+def run(scenario: Scenario, sweep: bool) -> tuple[dict, RunLog]:
+    if sweep and scenario.sweep_key and scenario.sweep_values:
+        summaries, logs = [], []
+        for value in scenario.sweep_values:
+            sc = load_scenario(scenario.document.get('name', scenario.name),
+                               sets=[(scenario.sweep_key, value)], seed=scenario.seed)
+            sc = _with_document_sets(scenario, sc, value)
+            log = simulate(sc)
+            summaries.append(summarise(log))
+            logs.append(log)
+        return combine_sweep(scenario.sweep_key, list(scenario.sweep_values), summaries), logs[-1]
+    log = simulate(scenario)
+    return summarise(log), log
+
+
+def _with_document_sets(base: Scenario, fresh: Scenario, value: float) -> Scenario:
+    """Re-apply the caller's --set values on top of the sweep value (the base document)."""
+    import copy
+
+    from ..model.scenario import _apply_set, _build
+    doc = copy.deepcopy(base.document)
+    _apply_set(doc, base.sweep_key, value)
+    return _build(doc, Path(base.name))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='csea-sim', description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--scenario', default='thesis_sim',
+                    help='scenario name in config/scenarios or a path to a YAML file')
+    ap.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE')
+    ap.add_argument('--seed', type=int, default=None)
+    ap.add_argument('--json', type=Path, default=None)
+    ap.add_argument('--plot', type=Path, default=None)
+    ap.add_argument('--csv', type=Path, default=None)
+    ap.add_argument('--out', type=Path, default=None, help='write DIR/<scenario>-<time>/')
+    ap.add_argument('--sweep', dest='sweep', action='store_true', default=True)
+    ap.add_argument('--no-sweep', dest='sweep', action='store_false')
+    ap.add_argument('--list', action='store_true', help='list the scenarios and exit')
+    args = ap.parse_args(argv)
+    if args.list:
+        print('\n'.join(list_scenarios()))
+        return 0
+    try:
+        scenario = load_scenario(args.scenario, parse_set(args.sets), args.seed)
+    except (ParameterError, OSError, ValueError) as exc:
+        print(f'csea-sim: {exc}', file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    summary, log = run(scenario, args.sweep)
+    wall = time.perf_counter() - t0
+    summary['wall_time_s'] = wall
+    summary['real_time_factor'] = summary['duration_s'] / wall if wall > 0 else math.inf
+    json_path, plot_path = args.json, args.plot
+    if args.out is not None:
+        run_dir = args.out / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+        json_path = json_path or run_dir / 'summary.json'
+        plot_path = plot_path or run_dir / 'plot.png'
+    print(format_summary(summary))
+    print(f'  wall time {wall:.2f} s, real-time factor {summary["real_time_factor"]:.1f}')
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
+        print(f'  summary: {json_path}')
+    if plot_path is not None:
+        print(f'  plot: {write_plot(log, plot_path)}')
+    if args.csv is not None:
+        write_csv(log, args.csv)
+        print(f'  csv: {args.csv}')
+    return 0 if summary['stable'] else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Pure model code of the thesis (numpy/scipy only; nothing here imports rclpy)."""

@@ -1,0 +1,200 @@
+"""In-process closed-loop simulation (no ROS): reference -> controller (ZOH at its rate) -> plant.
+
+The same classes (:class:`~csea_ros.model.control.ImpedanceController`,
+:class:`~csea_ros.model.plant.Plant`, :class:`~csea_ros.model.plant.Sensors`, the reference)
+drive the ROS nodes; this loop only wires them together without middleware, so a test can show
+that the graph reproduces it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .control import ImpedanceController, Measurement, ReferencePoint
+from .fsm import FsmState
+from .gait import GaitModel
+from .plant import Plant, Sensors
+from .reference import ReferenceSamples
+from .scenario import Scenario
+
+# Columns of the run log, one row per control period (values at the start of the period; the
+# command is the one held during the period).
+LOG_COLUMNS = (
+    't_s', 'actuator_angle', 'actuator_velocity', 'knee_angle', 'knee_velocity',
+    'actuator_angle_measured', 'actuator_velocity_measured', 'knee_angle_measured',
+    'knee_angle_d', 'knee_velocity_d', 'actuator_angle_d', 'actuator_velocity_d',
+    'actuator_acceleration_d', 'torque_ext_d', 'progress', 'cycle_index',
+    'ground_contact', 'fsm_state', 'brake_engage', 'brake_locked', 'brake_activation',
+    'torque_command', 'control_input', 'torque_impedance', 'torque_inertia_shaping',
+    'torque_friction', 'spring_torque', 'spring_torque_estimate', 'load_torque',
+    'disturbance_torque', 'storage_function', 'saturated',
+)
+
+
+@dataclass
+class RunLog:
+    """Arrays of :data:`LOG_COLUMNS` plus the period and the scenario."""
+
+    columns: dict[str, np.ndarray]
+    period_s: float
+    scenario: Scenario
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.columns[key]
+
+    def __len__(self) -> int:
+        return len(self.columns['t_s'])
+
+
+def ground_contact_signal(scenario: Scenario, gait: GaitModel | None, ref: ReferenceSamples,
+                          t: np.ndarray) -> np.ndarray:
+    """Heel strike/stance signal: the gait data's GRF for a gait reference, else the stance
+    fraction of the cycle (a periodic test trajectory), else never."""
+    if scenario.reference.trajectory == 'gait' and gait is not None:
+        return gait.ground_contact(t, scenario.reference.cycle_period_s)
+    if math.isfinite(ref.cycle_period_s):
+        return ref.progress < scenario.params.controller.fsm.stance_end_fraction
+    return np.zeros(t.shape, dtype=bool)
+
+
+def reference_point(ref: ReferenceSamples, k: int) -> ReferencePoint:
+    return ReferencePoint((float(ref.knee[0, k]), float(ref.knee[1, k]), float(ref.knee[2, k])),
+                          (float(ref.torque[0, k]), float(ref.torque[1, k]),
+                           float(ref.torque[2, k])),
+                          (float(ref.actuator[0, k]), float(ref.actuator[1, k]),
+                           float(ref.actuator[2, k])),
+                          float(ref.progress[k]), ref.cycle_period_s)
+
+
+def initial_plant_state(plant: Plant, scenario: Scenario, ref: ReferenceSamples,
+                        locked: bool) -> None:
+    """Start on the reference: actuator at theta_a,d(0), knee at theta_ext,d(0)."""
+    load0 = float(ref.torque[0, 0]) if scenario.params.load.kind == 'gait' else 0.0
+    plant.reset(float(ref.actuator[0, 0]), float(ref.actuator[1, 0]), float(ref.knee[0, 0]),
+                float(ref.knee[1, 0]), load_torque=load0 + scenario.disturbance.torque(0.0),
+                locked=locked, brake_activation=1.0 if locked else 0.0)
+
+
+def load_torques(scenario: Scenario, ref: ReferenceSamples, t: np.ndarray,
+                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(load torque on the plant per sample, its disturbance part).
+
+    Gait load: tau_ext = tau_ext,d (gait data; the TRUE one, not the controller's model) +
+    tau_dev.  Pendulum: tau_dev only (gravity and inertia are the plant's own).
+    """
+    dist = np.array([scenario.disturbance.torque(float(x)) for x in t])
+    if scenario.disturbance.torque_noise_std_nm:
+        dist = dist + rng.normal(0.0, scenario.disturbance.torque_noise_std_nm, t.shape)
+    if scenario.params.load.kind == 'gait':
+        return ref.torque[0] + dist, dist
+    return dist, dist
+
+
+def simulate(scenario: Scenario, gait: GaitModel | None = None,
+             duration_s: float | None = None) -> RunLog:
+    """Run the scenario in process and return the log (deterministic for a given seed)."""
+    params = scenario.params
+    period = params.controller.period_s
+    duration = scenario.run_duration_s if duration_s is None else duration_s
+    steps = int(round(duration / period))
+    t = np.arange(steps + 1) * period
+    reference = scenario.build_reference(gait)
+    if scenario.reference.trajectory == 'gait' or scenario.reference.torque == 'gait':
+        gait = reference.trajectory.model if hasattr(reference.trajectory, 'model') else \
+            reference.torque_model.model  # type: ignore[union-attr]
+    ref = reference.evaluate(t)
+    rng = np.random.default_rng(scenario.seed)
+    load, dist = load_torques(scenario, ref, t, rng)
+    contact = ground_contact_signal(scenario, gait, ref, t)
+
+    controller = ImpedanceController(params)
+    plant = Plant(params, scenario.substeps)
+    sensors = Sensors(params, rng, period)
+    starts_locked = params.controller.fsm.trigger != 'off' and bool(contact[0]) or (
+        params.controller.fsm.trigger == 'cycle_time'
+        and ref.progress[0] < params.controller.fsm.stance_end_fraction)
+    initial_plant_state(plant, scenario, ref, starts_locked)
+
+    rows: list[tuple[float, ...]] = []
+    meas = Measurement(0.0, 0.0, 0.0)
+    s = plant.state
+    for k in range(steps):
+        a, v, knee = sensors.measure(s)
+        meas.actuator_angle, meas.actuator_velocity, meas.knee_angle = a, v, knee
+        rp = reference_point(ref, k)
+        out = controller.step(float(t[k]), meas, rp, bool(contact[k]))
+        row = (float(t[k]), s.actuator_angle, s.actuator_velocity, s.knee_angle,
+               s.knee_velocity, a, v, knee, rp.knee[0], rp.knee[1], rp.actuator[0],
+               rp.actuator[1], rp.actuator[2], rp.torque[0], rp.progress,
+               float(ref.cycle_index[k]), float(contact[k]), float(out.fsm_state),
+               float(out.brake_engage), float(s.locked), s.brake_activation, out.torque_nm,
+               out.control_input, out.torque_impedance, out.torque_inertia_shaping,
+               out.torque_friction, s.spring_torque, out.spring_torque_estimate,
+               s.load_torque, float(dist[k]), out.storage_function, float(out.saturated))
+        rows.append(row)
+        plant.advance(period, out.torque_nm, out.brake_engage, float(load[k]),
+                      float(load[k + 1]))
+        if not (math.isfinite(s.actuator_angle) and abs(s.actuator_angle) < 1e3):
+            break  # diverged: keep what was logged so far (the evaluation reports unstable)
+    table = np.asarray(rows, dtype=float).reshape(-1, len(LOG_COLUMNS))
+    cols = {name: table[:, i] for i, name in enumerate(LOG_COLUMNS)}
+    return RunLog(cols, period, scenario)
+
+
+__all__ = ['LOG_COLUMNS', 'RunLog', 'simulate', 'FsmState']
+
+
+def summarise(log: RunLog) -> dict:
+    """The run summary (keys of :mod:`csea_ros.model.evaluation`) plus run metadata."""
+    from .evaluation import evaluate
+    sc = log.scenario
+    period = sc.build_reference(None).trajectory.period_s()
+    summary = evaluate(log.columns, sc.params, cycle_period_s=period,
+                       exclude_first_last=sc.exclude_first_last,
+                       stability_limit_rad=sc.stability_limit_rad,
+                       expected_duration_s=sc.run_duration_s)
+    meta = {'scenario': sc.name, 'seed': sc.seed, 'duration_s': sc.run_duration_s,
+            'control_rate_hz': sc.params.controller.rate_hz, 'samples': len(log)}
+    return {**meta, **summary}
+
+
+def combine_sweep(key: str, values: list[float], summaries: list[dict]) -> dict:
+    """One summary over the runs of a sweep: the same top-level keys, taken over every analysed
+    cycle of every run (maxima for errors and peaks, the mean per cycle for energies), plus
+    ``sweep`` with each run's own summary."""
+    cycles = [dict(c, sweep_value=v) for v, s in zip(values, summaries, strict=True)
+              for c in s['per_cycle']]
+
+    def worst(field: str, part: str) -> float | None:
+        vals = [s[field][part] for s in summaries if s[field][part] is not None]
+        return max(vals) if vals else None
+
+    energy_keys = summaries[0]['energy_per_cycle_j'].keys()
+    energy = {k: (float(np.mean([c['energy_j'][k] for c in cycles])) if cycles else None)
+              for k in energy_keys}
+    total = sum(s['analysed_duration_s'] for s in summaries)
+    fractions = {k: sum(s['fsm_time_fraction'][k] * s['analysed_duration_s']
+                        for s in summaries) / total for k in summaries[0]['fsm_time_fraction']}
+    return {
+        'scenario': summaries[0]['scenario'], 'seed': summaries[0]['seed'],
+        'duration_s': sum(s['duration_s'] for s in summaries),
+        'control_rate_hz': summaries[0]['control_rate_hz'],
+        'cycles': len(cycles),
+        'stable': all(s['stable'] for s in summaries),
+        'knee_error_max_deg': {p: worst('knee_error_max_deg', p)
+                               for p in ('stance', 'swing', 'all')},
+        'actuator_error_max_deg': {p: worst('actuator_error_max_deg', p)
+                                   for p in ('stance', 'swing', 'all')},
+        'energy_per_cycle_j': energy,
+        'peak_motor_torque_nm': max(s['peak_motor_torque_nm'] for s in summaries),
+        'peak_electrical_power_w': max(s['peak_electrical_power_w'] for s in summaries),
+        'peak_mechanical_power_w': max(s['peak_mechanical_power_w'] for s in summaries),
+        'fsm_time_fraction': fractions,
+        'saturation_fraction': max((s['saturation_fraction'] or 0.0) for s in summaries),
+        'analysed_duration_s': total,
+        'per_cycle': cycles,
+        'sweep': {'key': key, 'runs': [{'value': v, **{k: s[k] for k in s if k != 'per_cycle'}}
+                                       for v, s in zip(values, summaries, strict=True)]},
+    }
