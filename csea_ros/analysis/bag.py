@@ -488,9 +488,11 @@ class Run:
 
     def joint_names(self, topic: str = 'joint_states') -> list[str]:
         """Every joint name that occurs on a JointState topic, in order of first appearance."""
+        groups, inverse = self._name_groups(self.topic(topic))
+        first = {int(g): i for i, g in reversed(list(enumerate(inverse.tolist())))}
         out: list[str] = []
-        for names in self._name_groups(self.topic(topic))[0]:
-            out += [n for n in names if n not in out]
+        for g in sorted(first, key=first.__getitem__):
+            out += [n for n in groups[g] if n not in out]
         return out
 
     def joint_indices(self, topic: str, joint_name: str) -> np.ndarray:
@@ -588,13 +590,12 @@ class Run:
             members = np.nonzero(length == size)[0]
             idx = start[members][:, None] + np.arange(int(size), dtype=np.int64)
             np.clip(idx, 0, walker.last, out=idx)
-            rows, which = np.unique(data.buffer[idx], axis=0, return_inverse=True)
-            for r, row in enumerate(rows):
+            for row, selected in _distinct_rows(data.buffer[idx]):
                 try:
                     names = _decode_string_list(row.tobytes())
                 except struct.error:
                     names = []
-                inverse[members[which.reshape(-1) == r]] = len(groups)
+                inverse[members[selected]] = len(groups)
                 groups.append(names)
         return groups, inverse
 
@@ -607,6 +608,23 @@ class Run:
             store.register(merged)
             self._typestore = store
         return self._typestore
+
+
+def _distinct_rows(rows: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Distinct rows of a 2-D array and the row indices of each (few distinct rows: fast)."""
+    remaining = np.arange(rows.shape[0])
+    for _ in range(64):
+        if remaining.shape[0] == 0:
+            return
+        key = rows[remaining[0]]
+        same = np.all(rows[remaining] == key, axis=1)
+        yield key, remaining[same]
+        remaining = remaining[~same]
+    if remaining.shape[0]:
+        keys, which = np.unique(rows[remaining], axis=0, return_inverse=True)
+        which = which.reshape(-1)
+        for r, key in enumerate(keys):
+            yield key, remaining[which == r]
 
 
 def _with_missing(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
