@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .control import ImpedanceController, Measurement, ReferencePoint
+from .control import ControlOutput, ImpedanceController, Measurement, ReferencePoint
 from .fsm import FsmState
 from .gait import GaitModel
-from .plant import Plant, Sensors
-from .reference import ReferenceSamples
+from .plant import Plant, PlantState, Sensors
+from .reference import LockedStanceReference, Reference, ReferenceSamples
 from .scenario import Scenario
 
 # Columns of the run log, one row per control period (values at the start of the period; the
@@ -92,9 +92,47 @@ def load_torques(scenario: Scenario, ref: ReferenceSamples, t: np.ndarray,
     return dist, dist
 
 
-def simulate(scenario: Scenario, gait: GaitModel | None = None,
-             duration_s: float | None = None) -> RunLog:
-    """Run the scenario in process and return the log (deterministic for a given seed)."""
+@dataclass
+class RunSetup:
+    """Everything a closed-loop run needs, built once from the scenario (see :func:`prepare_run`).
+
+    The in-process loop (:func:`simulate`) and the ROS nodes (``sim_plant``, ``reference``,
+    ``impedance_controller``) all build their objects through this one function, so the graph
+    reproduces the loop: the same sample times, the same reference samples, the same random
+    stream (the load-torque noise is drawn first, then the sensors draw from the same
+    generator), the same ground-contact signal and the same initial state.
+    """
+
+    scenario: Scenario
+    period_s: float
+    steps: int
+    t: np.ndarray  # sample times k T, k = 0..steps
+    reference: Reference | LockedStanceReference
+    gait: GaitModel | None
+    ref: ReferenceSamples
+    rng: np.random.Generator
+    load: np.ndarray  # load torque on the plant per sample
+    disturbance: np.ndarray  # its disturbance part
+    contact: np.ndarray  # ground contact per sample (bool)
+    starts_locked: bool
+
+    def make_controller(self) -> ImpedanceController:
+        return ImpedanceController(self.scenario.params)
+
+    def make_plant(self) -> Plant:
+        """The plant, reset to the initial state of the run."""
+        plant = Plant(self.scenario.params, self.scenario.substeps)
+        initial_plant_state(plant, self.scenario, self.ref, self.starts_locked)
+        return plant
+
+    def make_sensors(self) -> Sensors:
+        """The sensors, drawing from the run's generator (after the load noise)."""
+        return Sensors(self.scenario.params, self.rng, self.period_s)
+
+
+def prepare_run(scenario: Scenario, gait: GaitModel | None = None,
+                duration_s: float | None = None) -> RunSetup:
+    """Sample times, reference, loads, contact and the initial brake state of a run."""
     params = scenario.params
     period = params.controller.period_s
     duration = scenario.run_duration_s if duration_s is None else duration_s
@@ -108,42 +146,63 @@ def simulate(scenario: Scenario, gait: GaitModel | None = None,
     rng = np.random.default_rng(scenario.seed)
     load, dist = load_torques(scenario, ref, t, rng)
     contact = ground_contact_signal(scenario, gait, ref, t)
-
-    controller = ImpedanceController(params)
-    plant = Plant(params, scenario.substeps)
-    sensors = Sensors(params, rng, period)
     starts_locked = params.controller.fsm.trigger != 'off' and bool(contact[0]) or (
         params.controller.fsm.trigger == 'cycle_time'
         and ref.progress[0] < params.controller.fsm.stance_end_fraction)
-    initial_plant_state(plant, scenario, ref, starts_locked)
+    return RunSetup(scenario, period, steps, t, reference, gait, ref, rng, load, dist, contact,
+                    bool(starts_locked))
+
+
+def log_row(setup: RunSetup, k: int, s: PlantState, measured: tuple[float, float, float],
+            rp: ReferencePoint, out: ControlOutput) -> tuple[float, ...]:
+    """One row of :data:`LOG_COLUMNS`: state at the start of period k and the command held."""
+    a, v, knee = measured
+    return (float(setup.t[k]), s.actuator_angle, s.actuator_velocity, s.knee_angle,
+            s.knee_velocity, a, v, knee, rp.knee[0], rp.knee[1], rp.actuator[0],
+            rp.actuator[1], rp.actuator[2], rp.torque[0], rp.progress,
+            float(setup.ref.cycle_index[k]), float(setup.contact[k]), float(out.fsm_state),
+            float(out.brake_engage), float(s.locked), s.brake_activation, out.torque_nm,
+            out.control_input, out.torque_impedance, out.torque_inertia_shaping,
+            out.torque_friction, s.spring_torque, out.spring_torque_estimate,
+            s.load_torque, float(setup.disturbance[k]), out.storage_function,
+            float(out.saturated))
+
+
+def diverged(s: PlantState) -> bool:
+    """The run has left any sensible range (the loop stops; the evaluation says unstable)."""
+    return not (math.isfinite(s.actuator_angle) and abs(s.actuator_angle) < 1e3)
+
+
+def simulate(scenario: Scenario, gait: GaitModel | None = None,
+             duration_s: float | None = None) -> RunLog:
+    """Run the scenario in process and return the log (deterministic for a given seed)."""
+    setup = prepare_run(scenario, gait, duration_s)
+    period = setup.period_s
+    controller = setup.make_controller()
+    plant = setup.make_plant()
+    sensors = setup.make_sensors()
+    ref, contact, load = setup.ref, setup.contact, setup.load
 
     rows: list[tuple[float, ...]] = []
     meas = Measurement(0.0, 0.0, 0.0)
     s = plant.state
-    for k in range(steps):
-        a, v, knee = sensors.measure(s)
-        meas.actuator_angle, meas.actuator_velocity, meas.knee_angle = a, v, knee
+    for k in range(setup.steps):
+        measured = sensors.measure(s)
+        meas.actuator_angle, meas.actuator_velocity, meas.knee_angle = measured
         rp = reference_point(ref, k)
-        out = controller.step(float(t[k]), meas, rp, bool(contact[k]))
-        row = (float(t[k]), s.actuator_angle, s.actuator_velocity, s.knee_angle,
-               s.knee_velocity, a, v, knee, rp.knee[0], rp.knee[1], rp.actuator[0],
-               rp.actuator[1], rp.actuator[2], rp.torque[0], rp.progress,
-               float(ref.cycle_index[k]), float(contact[k]), float(out.fsm_state),
-               float(out.brake_engage), float(s.locked), s.brake_activation, out.torque_nm,
-               out.control_input, out.torque_impedance, out.torque_inertia_shaping,
-               out.torque_friction, s.spring_torque, out.spring_torque_estimate,
-               s.load_torque, float(dist[k]), out.storage_function, float(out.saturated))
-        rows.append(row)
+        out = controller.step(float(setup.t[k]), meas, rp, bool(contact[k]))
+        rows.append(log_row(setup, k, s, measured, rp, out))
         plant.advance(period, out.torque_nm, out.brake_engage, float(load[k]),
                       float(load[k + 1]))
-        if not (math.isfinite(s.actuator_angle) and abs(s.actuator_angle) < 1e3):
+        if diverged(s):
             break  # diverged: keep what was logged so far (the evaluation reports unstable)
     table = np.asarray(rows, dtype=float).reshape(-1, len(LOG_COLUMNS))
     cols = {name: table[:, i] for i, name in enumerate(LOG_COLUMNS)}
     return RunLog(cols, period, scenario)
 
 
-__all__ = ['LOG_COLUMNS', 'RunLog', 'simulate', 'FsmState']
+__all__ = ['LOG_COLUMNS', 'RunLog', 'RunSetup', 'diverged', 'log_row', 'prepare_run', 'simulate',
+           'FsmState']
 
 
 def summarise(log: RunLog) -> dict:
