@@ -20,7 +20,7 @@ $(VENV)/.deps: requirements.txt
 	$(PY) -m pip install --quiet -r requirements.txt
 	touch $@
 
-$(VENV)/.msgs: $(VENV)/.deps $(shell find msg_defs -type f 2>/dev/null) scripts/build_interfaces.sh
+$(VENV)/.msgs: $(VENV)/.deps requirements-build.txt $(shell find msg_defs/csea_msgs -type f 2>/dev/null) scripts/build_interfaces.sh
 	bash scripts/build_interfaces.sh $(VENV)
 	touch $@
 

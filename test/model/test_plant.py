@@ -1,0 +1,166 @@
+"""Plant: two-mass dynamics (Eq 4.10), natural frequencies (section 4.3), brake stick/slip
+(Eq 5.1), friction, sensors (section 6.5)."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from csea_ros.model.params import (
+    ActuatorParams,
+    BrakeParams,
+    LoadParams,
+    SensorParams,
+    SystemParams,
+    load_system_params,
+)
+from csea_ros.model.plant import Plant, Sensors
+from csea_ros.paths import config_dir
+
+
+def _linear_frequencies_hz(i_a, i_p, k_s, mgl):
+    """Undamped roots of the denominator of Eq 4.11 (Table 4.5) and the numerator's root."""
+    a4, a2, a0 = i_a * i_p, i_a * k_s + i_p * k_s + i_a * mgl, k_s * mgl
+    roots = np.roots([a4, a2, a0])  # in s^2 -> -w^2
+    w = np.sort(np.sqrt(-roots.real))
+    anti = math.sqrt((mgl + k_s) / i_p)
+    return w / (2 * math.pi), anti / (2 * math.pi)
+
+
+@pytest.mark.parametrize('gear, second_hz', [(26, 25.0), (31, 21.1), (36, 18.3)])
+def test_natural_frequencies_of_section_4_3(gear, second_hz):
+    # Pendulum of section 4.3: I_p = 0.536, m_p = 4.18 kg, l_p = 0.295 m; EC45 flat rotor.
+    (f1, f2), anti = _linear_frequencies_hz(1.81e-5 * gear ** 2, 0.536, 296.0, 4.18 * 0.295 * 9.81)
+    assert f1 == pytest.approx(0.744, abs=0.01)
+    assert anti == pytest.approx(3.82, abs=0.01)
+    assert f2 == pytest.approx(second_hz, rel=0.01)
+
+
+def _free_pendulum(substeps=4):
+    p = SystemParams(
+        actuator=ActuatorParams(gear_ratio=31, inertia_kg_m2=1.81e-5 * 31 ** 2,
+                                stiffness_nm_per_rad=296.0),
+        load=LoadParams(kind='pendulum', inertia_kg_m2=0.536, mass_moment_kg_m=4.18 * 0.295,
+                        damping_nm_s_per_rad=0.0)).validate()
+    return p, Plant(p, substeps)
+
+
+def test_simulated_free_oscillation_matches_the_linearised_model():
+    """Small release from rest: the slow mode's period matches the first eigenfrequency."""
+    p, plant = _free_pendulum()
+    theta0 = math.radians(1.0)
+    plant.reset(theta0, 0.0, theta0, 0.0)
+    t, x = [], []
+    for k in range(8000):
+        plant.advance(1e-3, 0.0, False, 0.0, 0.0)
+        t.append((k + 1) * 1e-3)
+        x.append(plant.state.knee_angle)
+    x = np.asarray(x)
+    crossings = np.flatnonzero((x[:-1] > 0) & (x[1:] <= 0))
+    period = np.mean(np.diff(np.asarray(t)[crossings]))
+    (f1, _), _ = _linear_frequencies_hz(p.actuator.inertia_kg_m2, 0.536, 296.0,
+                                        4.18 * 0.295 * 9.81)
+    # sin(1 deg) differs from 1 deg by 5e-5 relative: the period agrees to 1e-3.
+    assert 1.0 / period == pytest.approx(f1, rel=1e-3)
+
+
+def test_rk4_conserves_energy_without_losses():
+    _, plant = _free_pendulum()
+    plant.reset(0.3, 0.0, 0.1, 0.0)
+    e0 = plant.mechanical_energy()
+    for _ in range(2000):
+        plant.advance(1e-3, 0.0, False, 0.0, 0.0)
+    # RK4 energy drift ~ (w h)^4 per unit time with w h = 0.157 * 0.25 ms steps: << 1e-6.
+    assert plant.mechanical_energy() == pytest.approx(e0, rel=1e-6)
+
+
+def _gait_plant(brake_nm=0.75, friction=None):
+    a = ActuatorParams(gear_ratio=74, inertia_kg_m2=0.0991, stiffness_nm_per_rad=296.0,
+                       brake=BrakeParams(torque_motor_side_nm=brake_nm,
+                                         engage_time_constant_s=0.0))
+    if friction is not None:
+        a = dataclasses.replace(a, friction=friction)
+    p = SystemParams(actuator=a, load=LoadParams(kind='gait')).validate()
+    return p, Plant(p, 4)
+
+
+def test_locked_brake_holds_below_its_capacity_and_slips_above():
+    p, plant = _gait_plant()
+    capacity = p.actuator.brake_torque_output_nm  # 55.5 N m
+    plant.reset(0.1, 0.0, 0.0, 0.0, load_torque=0.0, locked=True, brake_activation=1.0)
+    for _ in range(100):
+        plant.advance(1e-3, 0.0, True, 0.95 * capacity, 0.95 * capacity)
+    assert plant.state.locked and plant.state.actuator_angle == 0.1
+    # The knee still moves through the spring (Eq 4.5): th_ext = th_a - tau_ext / k_s.
+    assert plant.state.knee_angle == pytest.approx(0.1 - 0.95 * capacity / 296.0)
+    plant.advance(1e-3, 0.0, True, 1.1 * capacity, 1.1 * capacity)
+    assert not plant.state.locked
+    # Slipping: I_a th'' = -(load - capacity): the kinetic brake torque is the capacity.
+    v_expected = -(1.1 * capacity - capacity) / 0.0991 * 1e-3
+    assert plant.state.actuator_velocity == pytest.approx(v_expected, rel=1e-6)
+
+
+def test_engaging_brake_stops_a_moving_actuator_with_coulomb_deceleration():
+    p, plant = _gait_plant(brake_nm=0.1)  # 7.4 N m at the output
+    plant.reset(0.0, 1.0, 0.0, 0.0)
+    c = p.actuator.brake_torque_output_nm
+    stop_time = 0.0991 * 1.0 / c  # v0 / (C / I_a) = 13.4 ms
+    steps = 0
+    while not plant.state.locked and steps < 1000:
+        plant.advance(1e-3, 0.0, True, 0.0, 0.0)
+        steps += 1
+    assert steps * 1e-3 == pytest.approx(stop_time, abs=1.01e-3)
+    assert plant.state.actuator_angle == pytest.approx(0.5 * 1.0 * stop_time, rel=0.01)
+    angle = plant.state.actuator_angle
+    for _ in range(50):
+        plant.advance(1e-3, 3.0, True, 0.0, 0.0)  # 3 N m < 7.4 N m: stays locked
+    assert plant.state.locked and plant.state.actuator_angle == angle
+
+
+def test_brake_activation_is_first_order_eq_5_1():
+    a = ActuatorParams(brake=BrakeParams(engage_time_constant_s=0.005))
+    plant = Plant(SystemParams(actuator=a).validate(), 4)
+    plant.reset(0.0, 0.0, 0.0, 0.0)
+    plant.advance(5e-3, 0.0, True, 0.0, 0.0)
+    assert plant.state.brake_activation == pytest.approx(1 - math.exp(-1), rel=1e-9)
+    plant.advance(1e-3, 0.0, False, 0.0, 0.0)
+    assert plant.state.brake_activation == 0.0  # released instantly (Eq 5.1)
+
+
+def test_static_friction_holds_the_actuator_eq_7_3():
+    bench = load_system_params(config_dir() / 'params' / 'test_bench.yaml')
+    p, plant = _gait_plant(brake_nm=0.0, friction=bench.actuator.friction)
+    plant.reset(0.0, 0.0, 0.0, 0.0, locked=True)
+    plant.advance(1e-3, 1.9, False, 0.0, 0.0)  # below alpha_0 + alpha_1 = 2.01 N m
+    assert plant.state.locked and plant.state.actuator_velocity == 0.0
+    plant.advance(1e-3, 2.2, False, 0.0, 0.0)
+    assert not plant.state.locked and plant.state.actuator_velocity > 0.0
+
+
+def test_sensors_quantise_and_hold_the_imu_sample():
+    p = dataclasses.replace(
+        SystemParams(), sensors=SensorParams(encoder_counts_per_output_rev=4000 * 30,
+                                             imu_rate_hz=50.0)).validate()
+    plant = Plant(p, 1)
+    sensors = Sensors(p, np.random.default_rng(0), 1e-3)
+    step = 2 * math.pi / 120000
+    plant.reset(0.123456, 0.0, 0.2, 0.0)
+    a, _, knee = sensors.measure(plant.state)
+    assert abs(a - 0.123456) <= step / 2 and a / step == pytest.approx(round(a / step))
+    assert knee == pytest.approx(plant.state.knee_angle)
+    first = knee
+    for k in range(19):  # 20 ms between IMU frames at 50 Hz
+        plant.state.t_s = (k + 1) * 1e-3
+        plant.state.knee_angle += 0.01
+        _, _, knee = sensors.measure(plant.state)
+        assert knee == first
+    plant.state.t_s = 0.020
+    _, _, knee = sensors.measure(plant.state)
+    assert knee == pytest.approx(plant.state.knee_angle)
+
+
+def test_plant_rejects_non_finite_input():
+    _, plant = _gait_plant()
+    plant.reset(0.0, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError):
+        plant.advance(1e-3, float('nan'), False, 0.0, 0.0)
