@@ -766,9 +766,14 @@ class EposDriver:
         with self._io_lock:
             self.safe_state_log.append(f'enter safe state: {reason}')
             self._enabled = False
-            reachable = not (self._fault is not None and self._fault.source == 'heartbeat')
+            heartbeat_lost = self._fault is not None and self._fault.source == 'heartbeat'
+            # before the first heartbeat we have not enabled the power stage, and a drive that
+            # never answered would only cost SDO timeouts here
+            reachable = not heartbeat_lost and self._hb_last_s is not None
             self._reachable = reachable
-            if not reachable:
+            if not reachable and self._hb_last_s is None:
+                self.safe_state_log.append('no heartbeat from the drive yet: SDO steps skipped')
+            if heartbeat_lost:
                 self._stop_master_heartbeat()
                 self.safe_state_log.append('drive heartbeat lost: master heartbeat stopped so '
                                            "the drive's consumer (0x1016) disables it")

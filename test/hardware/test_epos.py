@@ -303,3 +303,49 @@ def test_scaling_mismatch_is_visible(channel: str, sniffer: Sniffer) -> None:
     finally:
         drv.close()
         sim.stop()
+
+
+def test_sim_drive_rejects_bad_writes(driver: EposDriver, sim: SimEpos) -> None:
+    driver.bring_up()
+    with pytest.raises(EposSdoError) as info:
+        driver.sdo_write(0x6060, 0, 7)  # no mode 7 on the EPOS
+    assert info.value.abort_code == 0x06090030
+    with pytest.raises(EposSdoError) as info:
+        driver.sdo_write(0x1A00, 0, 0)  # remap while operational
+    assert info.value.abort_code == 0x08000022
+    with pytest.raises(EposSdoError) as info:
+        driver.sdo_write(0x6041, 0, 0)  # statusword is read-only
+    assert info.value.abort_code == 0x06010002
+    assert sim.mode == eod.MODE_CURRENT and sim.state is DriveState.OPERATION_ENABLED
+
+
+def test_no_drive_on_the_bus(config: EposConfig, sniffer: Sniffer) -> None:
+    drv = EposDriver(config)
+    try:
+        with pytest.raises(EposSdoError, match='no SDO response'):
+            drv.bring_up()
+        assert drv.in_safe_state and drv.fault is not None and drv.fault.source == 'bring-up'
+    finally:
+        drv.close()
+
+
+def test_statusword_decoding() -> None:
+    assert eod.decode_state(0x0140) is DriveState.SWITCH_ON_DISABLED
+    assert eod.decode_state(0x0121) is DriveState.READY_TO_SWITCH_ON
+    assert eod.decode_state(0x0123) is DriveState.SWITCHED_ON
+    assert eod.decode_state(0x0137) is DriveState.OPERATION_ENABLED
+    assert eod.decode_state(0x0108) is DriveState.FAULT
+    assert eod.decode_state(0x1_0000) is DriveState.UNKNOWN
+    assert eod.current_limit_active(0x0937)
+    assert eod.emcy_name(0x2310) == 'over-current'
+    assert eod.emcy_name(0x8611) == 'following error'
+    assert eod.emcy_name(0x4299).startswith('temperature')
+
+
+def test_config_validation_names_field(channel: str) -> None:
+    with pytest.raises(ValueError, match='node_id'):
+        EposConfig(channel=channel, node_id=0)
+    with pytest.raises(ValueError, match='heartbeat_consumer_time_s'):
+        EposConfig(channel=channel, heartbeat_period_s=0.1, heartbeat_consumer_time_s=0.05)
+    with pytest.raises(ValueError, match='safe_state_policy'):
+        BrakeDriver(EposDriver(EposConfig(channel=channel)), safe_state_policy='hold')
