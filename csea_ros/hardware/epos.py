@@ -489,10 +489,12 @@ class EposDriver:
         }
         if self.config.map_output_readback:
             layout['tpdo'][2].append((eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB))
+        comm_index = eod.RPDO_COMM
         try:
             for kind, base in (('rpdo', 0x200), ('tpdo', 0x180)):
                 maps = getattr(self.node, kind)
                 for n in range(1, eod.N_PDO + 1):
+                    comm_index = (eod.RPDO_COMM if kind == 'rpdo' else eod.TPDO_COMM) + n - 1
                     pdo_map = maps[n]
                     pdo_map.clear()
                     pdo_map.cob_id = base + 0x100 * (n - 1) + node_id
@@ -502,10 +504,10 @@ class EposDriver:
                     for index, subindex in entries or []:
                         pdo_map.add_variable(index, subindex)
                     pdo_map.save()
-        except SdoAbortedError as exc:
-            raise EposSdoError('PDO mapping', getattr(exc, 'index', 0x1400), 0, exc.code) from exc
+        except SdoAbortedError as exc:  # index: the PDO being configured (comm. record)
+            raise EposSdoError('PDO mapping', comm_index, 0, exc.code) from exc
         except SdoCommunicationError as exc:
-            raise EposSdoError('PDO mapping', 0x1400, 0, None) from exc
+            raise EposSdoError('PDO mapping', comm_index, 0, None) from exc
         if not self._tpdo_callbacks_added:
             for n in (1, 2):
                 self.node.tpdo[n].add_callback(self._make_tpdo_callback(n - 1))

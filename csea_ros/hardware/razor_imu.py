@@ -31,8 +31,10 @@ price of amplified sensor noise (the rate is a 20 ms difference quotient).
 
 Timestamps: each accepted sample gets a ``time.monotonic()`` stamp taken when its bytes were read;
 if several frames arrived in one read, the earlier ones are stamped one nominal period apart
-before the read time.  The rate check compares the mean interval of the last ``rate_window``
-samples with the nominal 50 Hz (``rate_tolerance`` relative).
+before the read time.  So poll at the control rate (or use :meth:`RazorImu.start_reader`):
+bytes left unread for a long time would be stamped late.  The rate check compares the mean
+interval of the last ``rate_window`` samples with the nominal 50 Hz (``rate_tolerance``
+relative).
 
 Wrong baud rate: a pty ignores the baud rate, so the tests emulate a baud mismatch the way it
 shows on a real port, as a byte stream that never forms a valid frame; the driver then reports

@@ -349,3 +349,11 @@ def test_config_validation_names_field(channel: str) -> None:
         EposConfig(channel=channel, heartbeat_period_s=0.1, heartbeat_consumer_time_s=0.05)
     with pytest.raises(ValueError, match='safe_state_policy'):
         BrakeDriver(EposDriver(EposConfig(channel=channel)), safe_state_policy='hold')
+
+
+def test_pdo_mapping_abort_names_the_pdo(driver: EposDriver, sim: SimEpos) -> None:
+    sim.abort_sdo_on(0x1A01, 2, 0x06040041)
+    with pytest.raises(EposSdoError, match='cannot be mapped') as info:
+        driver.bring_up()
+    assert info.value.index == 0x1801
+    assert sim.state is not DriveState.OPERATION_ENABLED and sim.nmt_state == 'PRE-OPERATIONAL'

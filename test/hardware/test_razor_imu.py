@@ -95,6 +95,7 @@ def test_rate_check_and_staleness(sim: SimRazor) -> None:
         assert rate is not None and 35.0 < rate < 65.0  # shared machine: scheduling jitter
         assert imu.rate_ok() and not imu.is_stale()
         sim.hang = True  # firmware stops streaming
+        collect(imu, 0.03)  # read what was in flight (stamps are taken at read time)
         time.sleep(0.15)
         imu.poll()
         assert imu.is_stale() and not imu.rate_ok()
