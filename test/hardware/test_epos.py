@@ -8,7 +8,7 @@ import struct
 import time
 
 import pytest
-from conftest import RigidShaft, Sniffer
+from hw_helpers import RigidShaft, Sniffer
 
 from csea_ros.hardware import epos_od as eod
 from csea_ros.hardware.brake import BrakeDriver
