@@ -1,0 +1,96 @@
+# sim_plant parameters, ROS 2 --params-file format.  Generated from config/scenarios/thesis_sim.yaml
+# (config/params/thesis_sim.yaml: Table 6.2 of the thesis; sources of every number are there).
+# Optional numbers use 0.0 for null.  csea-run writes its own file per run from the scenario.
+# Run: ros2 run csea_ros sim_plant --ros-args --params-file config/nodes/sim_plant.yaml
+/**:
+  ros__parameters:
+    params:
+      name: thesis_sim
+      actuator:
+        gear_ratio: 74.0
+        inertia_kg_m2: 0.0991
+        stiffness_nm_per_rad: 296.0
+        torque_limit_nm: 60.0
+        friction:
+          coulomb_nm: 0.0
+          breakaway_nm: 0.0
+          viscous_nm: 0.0
+          breakaway_decay_s_per_rad: 0.0
+          viscous_rate_s_per_rad: 0.0
+        brake:
+          torque_motor_side_nm: 0.75
+          power_w: 6.0
+          engage_time_constant_s: 0.005
+          release_time_constant_s: 0.0
+      load:
+        kind: gait
+        inertia_kg_m2: 0.0
+        mass_moment_kg_m: 0.0
+        damping_nm_s_per_rad: 0.0
+        gravity_m_per_s2: 9.81
+        detached: false
+        fixture_stiffness_nm_per_rad: 0.0
+        fixture_damping_nm_s_per_rad: 0.0
+        fixture_release_s: 0.0
+      motor:
+        torque_constant_nm_per_a: 0.0369
+        terminal_resistance_ohm: 0.608
+        speed_constant_rad_per_s_per_v: 27.12
+        no_load_current_a: 0.234
+        no_load_speed_rad_per_s: 639.84
+        rotor_inertia_kg_m2: 1.81e-05
+        max_efficiency: 0.85
+      drivetrain:
+        gear_efficiency: 0.7
+        controller_efficiency: 0.92
+        battery_efficiency: 0.8
+      controller:
+        rate_hz: 1000.0
+        swing_flexion:
+          inertia_ratio: 0.9
+          stiffness_nm_per_rad: 200.0
+          damping_ratio: 1.0
+          damping_nm_s_per_rad: 0.0
+        swing_extension:
+          inertia_ratio: 0.9
+          stiffness_nm_per_rad: 200.0
+          damping_ratio: 2.0
+          damping_nm_s_per_rad: 0.0
+        friction_compensation: false
+        friction_compensation_velocity: desired
+        velocity_filter_cutoff_rad_per_s: 0.0
+        spring_torque_filter_cutoff_rad_per_s: 0.0
+        parameter_error_factor: 1.0
+        max_state_age_s: 0.005
+        max_reference_age_s: 0.02
+        fsm:
+          trigger: reference
+          stance_end_fraction: 0.5
+          swing_extension_fraction: 0.75
+          rise_velocity_rad_per_s: 0.25
+          min_stance_fraction: 0.4
+      sensors:
+        encoder_counts_per_output_rev: 0.0
+        imu_rate_hz: 0.0
+        imu_noise_std_rad: 0.0
+        hd_ripple_amplitude_rad: 0.0
+    reference:
+      trajectory: gait
+      torque: gait
+      cycle_period_s: 1.3
+      subject_mass_kg: 75.0
+      max_angle_rad: 0.0
+      amplitude_rad: 0.17453292519943295
+      frequency_hz: 0.5
+      hold_angle_rad: 0.0
+      stance_lock_fraction: 0.5
+    scenario:
+      name: thesis_sim
+      duration_s: 26.0
+      seed: 0
+      substeps: 4
+      disturbance_yaml: '{pulses: [], ramps: [], torque_noise_std_nm: 0.0}'
+    clock_mode: lockstep
+    publish_ground_truth: true
+    resend_after_s: 1.0
+    command_timeout_s: 0.005

@@ -1,0 +1,424 @@
+"""csea-run: run a scenario through the ROS graph (every node a separate process) and analyse it.
+
+    csea-run --scenario thesis_sim [--set key=value ...] [--seed N] [--out DIR] [--json PATH]
+             [--mode lockstep|realtime] [--record TOPIC ...] [--timeout S] [--keep-logs]
+    ros2 run csea_ros run --scenario thesis_sim
+
+Starts ``sim_plant``, ``reference``, ``impedance_controller``, ``gait_phase`` and ``recorder``
+(``python -m csea_ros.nodes.<name>_node``, each in its own process group) with one generated
+``--params-file`` (the scenario's dataclasses via :func:`csea_ros.nodes.common.scenario_to_values`),
+stops when the plant has run the scenario's length (lockstep: sim time reaches it; a wall-clock
+``--timeout`` guards), stops the other nodes (SIGINT, then SIGKILL of the group after a grace
+period; always, in ``finally``), and analyses the MCAP: the columns of
+:data:`csea_ros.model.simulation.LOG_COLUMNS` are rebuilt from the recorded topics
+(:func:`run_columns`) and evaluated by :func:`csea_ros.model.evaluation.evaluate`, so the summary
+has the keys of ``csea-sim`` (plus ``graph``: mode, message counts, wall time).  DIR (default
+``runs/<scenario>-<time>/``) receives ``summary.json``, ``plot.png``, ``run.mcap``, the params
+file and one log per node.
+
+Sweep scenarios (``bench_sine``, ``bench_gait``) run the scenario's own single value (the value
+in its ``reference`` section, changed with ``--set``); ``csea-sim`` runs the sweeps in process.
+
+Every child gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set, and ``ROS_DOMAIN_ID``
+from the environment or, when unset, a free-looking one derived from the pid (10..99).
+Exit code 0 when the run is stable, 1 when it is not, 2 on bad input or a node that failed to
+start, 3 on a timeout.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import yaml
+
+from ..model.params import ParameterError
+from ..model.scenario import Scenario, list_scenarios, load_scenario, parse_set
+from ..model.simulation import LOG_COLUMNS, RunLog
+
+NODES = ('sim_plant', 'reference', 'impedance_controller', 'gait_phase')
+RECORD_TOPICS = {
+    'joint_states': 'sensor_msgs/msg/JointState',
+    'imu': 'sensor_msgs/msg/Imu',
+    'ground_contact': 'csea_msgs/msg/GroundContact',
+    'reference': 'csea_msgs/msg/KneeReference',
+    'gait_phase': 'csea_msgs/msg/GaitPhase',
+    'actuator_command': 'csea_msgs/msg/ActuatorCommand',
+    'controller_state': 'csea_msgs/msg/ControllerState',
+    'sim/ground_truth': 'std_msgs/msg/Float64MultiArray',
+    '/clock': 'rosgraph_msgs/msg/Clock',
+}
+EXIT_STABLE, EXIT_UNSTABLE, EXIT_INPUT, EXIT_TIMEOUT = 0, 1, 2, 3
+
+
+class RunError(RuntimeError):
+    """The graph could not run (a node failed, a timeout); ``code`` is the exit status."""
+
+    def __init__(self, message: str, code: int = EXIT_INPUT) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def child_env(base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment of every child: DDS on loopback and a domain of its own unless set."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+    env.setdefault('PYTHONUNBUFFERED', '1')
+    env.setdefault('MPLBACKEND', 'Agg')
+    # The children import csea_ros from where this process imported it.
+    root = str(Path(__file__).resolve().parents[2])
+    paths = [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
+    if (Path(root) / 'csea_ros').is_dir() and root not in paths:
+        env['PYTHONPATH'] = os.pathsep.join([root] + paths)
+    return env
+
+
+# -- parameter file ------------------------------------------------------------------------------
+
+def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, str],
+                 stats_path: Path | None = None) -> dict:
+    """The --params-file of a run: the scenario for every node, plus per-node settings."""
+    from ..nodes.common import nest, scenario_to_values
+    lockstep = mode == 'lockstep'
+    shared = scenario_to_values(scenario)
+    shared['use_sim_time'] = lockstep
+    shared['lockstep'] = lockstep
+    # Start only when everything that must see step 0 is subscribed / publishing.
+    wait_for = ['sub:joint_states:3', 'sub:ground_contact:3', 'sub:reference:2',
+                'pub:reference:1', 'pub:gait_phase:1', 'pub:controller_state:1',
+                'sub:actuator_command:2', 'sub:controller_state:1', 'sub:gait_phase:1',
+                'sub:imu:1']
+    if 'sim/ground_truth' in topics:
+        wait_for.append('sub:sim/ground_truth:1')
+    plant = {'clock_mode': mode, 'use_sim_time': False, 'wait_for': wait_for,
+             'stats_path': str(stats_path or '')}
+    meta = {'scenario': scenario.name, 'seed': scenario.seed, 'mode': mode,
+            'duration_s': scenario.run_duration_s, 'document': scenario.document}
+    recorder = {'output_path': str(mcap), 'topics': list(topics), 'types': list(topics.values()),
+                'use_sim_time': lockstep, 'metadata_json': json.dumps(meta, sort_keys=True,
+                                                                       default=str),
+                'overwrite': True, 'discovery_timeout_s': 3.0}
+    return {'/**': {'ros__parameters': nest(shared)},
+            '/sim_plant': {'ros__parameters': nest(plant)},
+            '/recorder': {'ros__parameters': recorder}}
+
+
+# -- processes -------------------------------------------------------------------------------
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    log_path: Path
+    log: IO[bytes] = field(repr=False)
+
+    def tail(self, lines: int = 15) -> str:
+        try:
+            self.log.flush()
+            text = self.log_path.read_text(encoding='utf-8', errors='replace')
+        except OSError:
+            return ''
+        return '\n'.join(text.strip().splitlines()[-lines:])
+
+
+def start_child(name: str, module: str, params_file: Path, log_dir: Path,
+                env: dict[str, str], extra: list[str] | None = None) -> Child:
+    log_path = log_dir / f'{name}.log'
+    log = open(log_path, 'wb')  # noqa: SIM115 - closed in stop_children
+    cmd = [sys.executable, '-m', module, '--ros-args', '--params-file', str(params_file),
+           *(extra or [])]
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
+                            start_new_session=True)
+    return Child(name, proc, log_path, log)
+
+
+def stop_children(children: list[Child], grace_s: float = 10.0) -> None:
+    """SIGINT each live child (its process group), wait, then SIGKILL what is left."""
+    for c in children:
+        if c.proc.poll() is None:
+            try:
+                os.killpg(c.proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + grace_s
+    for c in children:
+        try:
+            c.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(c.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            c.proc.wait(timeout=5)
+    for c in children:
+        c.log.close()
+
+
+def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
+              extra_topics: list[str] | None = None, timeout_s: float | None = None,
+              env: dict[str, str] | None = None, quiet: bool = False) -> dict[str, Any]:
+    """Run the graph; returns paths and timing.  Children are always stopped."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    mcap = out_dir / 'run.mcap'
+    topics = dict(RECORD_TOPICS)
+    if mode != 'lockstep':
+        topics.pop('/clock')
+    for t in extra_topics or []:
+        topics[t] = ''  # type unknown: the recorder resolves it (or refuses, exit 2)
+    if any(v == '' for v in topics.values()):
+        known = {k: v for k, v in topics.items() if v}
+        topics = {**known, **{k: '' for k, v in topics.items() if not v}}
+    stats = out_dir / 'plant_timing.json' if mode == 'realtime' else None
+    doc = graph_params(scenario, mode, mcap, topics, stats)
+    if any(v == '' for v in topics.values()):
+        del doc['/recorder']['ros__parameters']['types']
+    params_file = out_dir / 'params.yaml'
+    params_file.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
+    env = child_env(env)
+    duration = scenario.run_duration_s
+    if timeout_s is None:
+        timeout_s = 60.0 + (40.0 if mode == 'lockstep' else 2.0) * duration
+    children: list[Child] = []
+    t0 = time.monotonic()
+    try:
+        plant = start_child('sim_plant', 'csea_ros.nodes.sim_plant_node', params_file,
+                            out_dir, env)
+        children.append(plant)
+        for name in NODES[1:]:
+            children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
+                                        out_dir, env))
+        # Last, so that the graph already shows the topics whose type it has to discover; the
+        # plant does not start before the recorder has subscribed.
+        recorder = start_child('recorder', 'csea_ros.recording.recorder_node', params_file,
+                               out_dir, env)
+        children.append(recorder)
+        deadline = t0 + timeout_s
+        while plant.proc.poll() is None:
+            for c in children[1:]:
+                if c.proc.poll() is not None:
+                    raise RunError(f'{c.name} exited with status {c.proc.returncode} before the '
+                                   f'run ended:\n{c.tail()}', EXIT_INPUT)
+            if time.monotonic() > deadline:
+                raise RunError(f'timeout: the run did not finish within {timeout_s:.0f} s '
+                               f'(wall clock)\n{plant.tail()}', EXIT_TIMEOUT)
+            time.sleep(0.05)
+        wall = time.monotonic() - t0
+        if plant.proc.returncode != 0:
+            raise RunError(f'sim_plant exited with status {plant.proc.returncode}:\n'
+                           f'{plant.tail()}', EXIT_INPUT)
+        time.sleep(0.3)  # the recorder drains what is in flight
+        stop_children([c for c in children if c.name != 'recorder'])
+        stop_children([recorder], grace_s=20.0)
+        if recorder.proc.returncode != 0:
+            raise RunError(f'recorder exited with status {recorder.proc.returncode}:\n'
+                           f'{recorder.tail()}', EXIT_INPUT)
+    finally:
+        stop_children(children)  # no-op for stopped ones; kills whatever is left
+    result: dict[str, Any] = {'mcap': mcap, 'params_file': params_file, 'wall_time_s': wall,
+                              'real_time_factor': duration / wall if wall > 0 else math.inf}
+    if stats is not None and stats.is_file():
+        result['plant_timing'] = json.loads(stats.read_text())
+    return result
+
+
+# -- analysis --------------------------------------------------------------------------------
+
+def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
+    """Columns of :data:`LOG_COLUMNS` from a recorded run, one row per control step.
+
+    The rows are the ``actuator_command`` samples (one per step, stamped with the sample k T they
+    answer); the state, reference, contact and controller figures of the same stamp are joined
+    to them (lockstep: exact stamps; real time: the reference sample in use, carried forward by
+    its age like the controller does).  Duplicates (a start-up resend) are dropped.
+    """
+    from ..model.latency import advance_reference
+    from ..nodes.impedance_controller_node import reference_from_msg  # noqa: F401
+    from ..nodes.sim_plant_node import GROUND_TRUTH_FIELDS
+
+    def stamps(topic: str) -> np.ndarray:
+        return run.series(topic, 'header.stamp')[1].astype(np.int64)
+
+    def unique_index(st: np.ndarray) -> dict[int, int]:
+        out: dict[int, int] = {}
+        for i, s in enumerate(st.tolist()):
+            out.setdefault(s, i)
+        return out
+
+    period = scenario.params.controller.period_s
+    period_ns = int(round(1e9 / scenario.params.controller.rate_hz))
+    cmd_st = stamps('actuator_command')
+    steps = int(round(scenario.run_duration_s / period))
+    idx_cmd = unique_index(cmd_st)
+    js_st = stamps('joint_states')
+    idx_js = unique_index(js_st)
+    rows = sorted(s for s in idx_cmd if s in idx_js)
+    if run.series('joint_states', 'header.stamp')[1].size and rows and rows[0] >= 1e15:
+        t_rows = (np.array(rows, dtype=np.int64) - rows[0])  # real time: relative to start
+    else:
+        t_rows = np.array(rows, dtype=np.int64)
+    k = np.rint(t_rows / period_ns).astype(np.int64)
+    keep = k < steps
+    rows = [r for r, kp in zip(rows, keep, strict=True) if kp]
+    k = k[keep]
+    n = len(rows)
+    cols: dict[str, np.ndarray] = {c: np.full(n, np.nan) for c in LOG_COLUMNS}
+    cols['t_s'] = k * period
+    ic = np.array([idx_cmd[r] for r in rows], dtype=np.int64)
+    ij = np.array([idx_js[r] for r in rows], dtype=np.int64)
+
+    def take(topic: str, fieldname: str, index: np.ndarray) -> np.ndarray:
+        return np.asarray(run.series(topic, fieldname)[1], dtype=float)[index]
+
+    cols['actuator_angle_measured'] = np.asarray(run.joint('actuator', 'position')[1])[ij]
+    cols['actuator_velocity_measured'] = np.asarray(run.joint('actuator', 'velocity')[1])[ij]
+    cols['knee_angle_measured'] = np.asarray(run.joint('knee', 'position')[1])[ij]
+    cols['brake_engage'] = take('actuator_command', 'brake_engage', ic)
+    cols['torque_command'] = take('actuator_command', 'motor_torque', ic)
+    cs_idx = unique_index(stamps('controller_state'))
+    isx = np.array([cs_idx.get(r, -1) for r in rows], dtype=np.int64)
+    for col, fld in (('fsm_state', 'fsm_state'), ('control_input', 'control_input'),
+                     ('torque_impedance', 'torque_impedance'),
+                     ('torque_inertia_shaping', 'torque_inertia_shaping'),
+                     ('torque_friction', 'torque_friction_compensation'),
+                     ('spring_torque_estimate', 'spring_torque_estimate'),
+                     ('storage_function', 'storage_function')):
+        vals = np.asarray(run.series('controller_state', fld)[1], dtype=float)
+        cols[col] = np.where(isx >= 0, vals[np.maximum(isx, 0)], np.nan)
+    total = cols['torque_impedance'] + cols['torque_inertia_shaping'] + cols['torque_friction']
+    cols['saturated'] = (np.abs(total) > scenario.params.actuator.torque_limit_nm).astype(float)
+    gc_idx = unique_index(stamps('ground_contact'))
+    contact = np.asarray(run.series('ground_contact', 'contact')[1], dtype=float)
+    cols['ground_contact'] = np.array([contact[gc_idx[r]] if r in gc_idx else np.nan
+                                       for r in rows])
+    # reference: same stamp, else the newest one before, carried forward by its age
+    ref_st = stamps('reference')
+    ref_fields = ('knee_angle', 'knee_velocity', 'knee_acceleration', 'knee_torque',
+                  'knee_torque_rate', 'knee_torque_accel', 'actuator_angle',
+                  'actuator_velocity', 'actuator_acceleration', 'progress', 'cycle_period_s')
+    ref = {f: np.asarray(run.series('reference', f)[1], dtype=float) for f in ref_fields}
+    order = np.argsort(ref_st, kind='stable')
+    sorted_st = ref_st[order]
+    from ..model.control import ReferencePoint
+    for i, r in enumerate(rows):
+        j = int(np.searchsorted(sorted_st, r, side='right')) - 1
+        if j < 0:
+            continue
+        m = int(order[j])
+        per = ref['cycle_period_s'][m]
+        rp = ReferencePoint((ref['knee_angle'][m], ref['knee_velocity'][m],
+                             ref['knee_acceleration'][m]),
+                            (ref['knee_torque'][m], ref['knee_torque_rate'][m],
+                             ref['knee_torque_accel'][m]),
+                            (ref['actuator_angle'][m], ref['actuator_velocity'][m],
+                             ref['actuator_acceleration'][m]),
+                            ref['progress'][m], per if per > 0 else math.inf)
+        rp = advance_reference(rp, (r - int(sorted_st[j])) * 1e-9)
+        cols['knee_angle_d'][i], cols['knee_velocity_d'][i] = rp.knee[0], rp.knee[1]
+        (cols['actuator_angle_d'][i], cols['actuator_velocity_d'][i],
+         cols['actuator_acceleration_d'][i]) = rp.actuator
+        cols['torque_ext_d'][i] = rp.torque[0]
+        cols['progress'][i] = rp.progress
+        cols['cycle_index'][i] = (np.floor(cols['t_s'][i] / rp.cycle_period_s)
+                                  if math.isfinite(rp.cycle_period_s) else 0.0)
+    # ground truth (the plant's true state)
+    if 'sim/ground_truth' in [t.lstrip('/') for t in run.topics] or \
+            '/sim/ground_truth' in run.topics:
+        data = [np.asarray(run.series('sim/ground_truth', f'data[{i}]')[1], dtype=float)
+                for i in range(len(GROUND_TRUTH_FIELDS))]
+        truth = dict(zip(GROUND_TRUTH_FIELDS, data, strict=True))
+        step_idx: dict[int, int] = {}
+        for i, s in enumerate(truth['step'].astype(np.int64).tolist()):
+            step_idx.setdefault(s, i)
+        ig = np.array([step_idx.get(int(kk), -1) for kk in k], dtype=np.int64)
+        ok = ig >= 0
+        for col, fld in (('actuator_angle', 'actuator_angle'),
+                         ('actuator_velocity', 'actuator_velocity'),
+                         ('knee_angle', 'knee_angle'), ('knee_velocity', 'knee_velocity'),
+                         ('brake_locked', 'brake_locked'),
+                         ('brake_activation', 'brake_activation'),
+                         ('spring_torque', 'spring_torque'), ('load_torque', 'load_torque'),
+                         ('disturbance_torque', 'disturbance_torque')):
+            cols[col] = np.where(ok, truth[fld][np.maximum(ig, 0)], np.nan)
+    else:  # no ground truth: the measured state stands in
+        cols['actuator_angle'] = cols['actuator_angle_measured']
+        cols['actuator_velocity'] = cols['actuator_velocity_measured']
+        cols['knee_angle'] = cols['knee_angle_measured']
+    return cols
+
+
+def analyse(mcap: Path, scenario: Scenario) -> tuple[dict, RunLog, Any]:
+    """Summary (csea-sim keys) and the column log of a recorded run."""
+    from ..analysis.bag import read_run
+    from ..model.simulation import summarise
+    run = read_run(mcap)
+    cols = run_columns(run, scenario)
+    log = RunLog(cols, scenario.params.controller.period_s, scenario)
+    return summarise(log), log, run
+
+
+# -- command line ----------------------------------------------------------------------------
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='csea-run', description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--scenario', default='thesis_sim',
+                    help='scenario name in config/scenarios or a path to a YAML file')
+    ap.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE')
+    ap.add_argument('--seed', type=int, default=None)
+    ap.add_argument('--out', type=Path, default=None,
+                    help='run directory (default runs/<scenario>-<time>/)')
+    ap.add_argument('--json', type=Path, default=None, help='also write the summary here')
+    ap.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    ap.add_argument('--record', action='append', default=[], metavar='TOPIC',
+                    help='record this topic too (its type is discovered)')
+    ap.add_argument('--timeout', type=float, default=None, help='wall-clock guard (s)')
+    ap.add_argument('--no-plot', action='store_true')
+    ap.add_argument('--list', action='store_true', help='list the scenarios and exit')
+    args = ap.parse_args(argv)
+    if args.list:
+        print('\n'.join(list_scenarios()))
+        return 0
+    try:
+        scenario = load_scenario(args.scenario, parse_set(args.sets), args.seed)
+    except (ParameterError, OSError, ValueError) as exc:
+        print(f'csea-run: {exc}', file=sys.stderr)
+        return EXIT_INPUT
+    out = args.out or Path('runs') / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        result = run_graph(scenario, out, args.mode, args.record, args.timeout)
+        summary, log, run = analyse(result['mcap'], scenario)
+    except RunError as exc:
+        print(f'csea-run: {exc}\n  logs: {out}', file=sys.stderr)
+        return exc.code
+    summary['wall_time_s'] = result['wall_time_s']
+    summary['real_time_factor'] = result['real_time_factor']
+    summary['graph'] = {'mode': args.mode, 'message_counts': run.message_counts,
+                        'complete': run.complete,
+                        'plant_timing': result.get('plant_timing')}
+    from .sim import format_summary, write_plot
+    print(format_summary(summary))
+    print(f'  graph ({args.mode}): wall time {result["wall_time_s"]:.2f} s, real-time factor '
+          f'{result["real_time_factor"]:.2f}')
+    paths = [out / 'summary.json'] + ([args.json] if args.json else [])
+    for p in paths:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(summary, indent=2, default=str) + '\n', encoding='utf-8')
+        print(f'  summary: {p}')
+    if not args.no_plot:
+        print(f'  plot: {write_plot(log, out / "plot.png")}')
+    print(f'  mcap: {result["mcap"]}')
+    return EXIT_STABLE if summary['stable'] else EXIT_UNSTABLE
+
+
+if __name__ == '__main__':
+    sys.exit(main())

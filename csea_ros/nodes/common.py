@@ -1,0 +1,463 @@
+"""Shared plumbing of the csea_ros nodes: parameters from the model's dataclasses, QoS, time
+conversion, stamp matching and the process entry point (signals, exit codes).
+
+Parameters
+----------
+A node declares the fields of the model's parameter dataclasses as ROS parameters with dotted
+names (``params.actuator.stiffness_nm_per_rad``, ``reference.cycle_period_s``, ...), so a
+``--params-file`` in ROS 2 format (``/**: ros__parameters:`` with nested mappings) sets them.
+Every value is validated once, by the model (:func:`csea_ros.model.params.system_from_mapping`
+and the scenario builder), at start and on every runtime ``set_parameters``; an invalid value is
+rejected with the model's reason and nothing changes.  ROS parameters have no null: an optional
+number (``damping_ratio``, ``max_angle_rad``, ``stance_lock_fraction``) is ``0.0`` for null
+(every one of them must be > 0 when set, so 0 is unambiguous).  Floats must be written as floats
+(``300.0``, not ``300``): ROS parameters are typed.
+
+Exit codes of every node: 0 after SIGINT/SIGTERM or a finished run, 2 for a configuration error
+(missing params file, invalid parameter), 1 for a runtime error.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import signal
+import sys
+import types
+import typing
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..model.params import ParameterError, SystemParams
+from ..model.scenario import DisturbanceSpec, ReferenceSpec, Scenario, _build
+
+EXIT_OK = 0
+EXIT_RUNTIME_ERROR = 1
+EXIT_CONFIG_ERROR = 2
+
+BIG = 1.0e9
+# Parameters that may be negative (everything else physical is >= 0).
+_SIGNED = {'reference.hold_angle_rad': 1.2, 'reference.amplitude_rad': 1.2}
+_UNIT_HINTS = (('_nm_per_rad', 'N m/rad'), ('_nm_s_per_rad', 'N m s/rad'), ('_kg_m2', 'kg m^2'),
+               ('_kg_m', 'kg m'), ('_nm', 'N m'), ('_hz', 'Hz'), ('_rad_per_s', 'rad/s'),
+               ('_rad', 'rad'), ('_s', 's'), ('_kg', 'kg'), ('_w', 'W'), ('_ohm', 'ohm'),
+               ('_a', 'A'), ('_m_per_s2', 'm/s^2'), ('_s_per_rad', 's/rad'))
+
+
+# -- QoS ---------------------------------------------------------------------------------------
+
+def reliable(depth: int = 100) -> QoSProfile:
+    """Reliable keep-last: commands, phase events, and every topic in lockstep (nothing may be
+    dropped there; keep-last rather than keep-all because RELIABLE+KEEP_ALL raises on overload)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def latest_only() -> QoSProfile:
+    """Best-effort keep-last-1: a real-time consumer of 1 kHz sensor data wants the newest sample,
+    never a retransmitted old one.  Matches reliable publishers (which the recorder needs)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+# -- time --------------------------------------------------------------------------------------
+
+def stamp_ns(stamp: Any) -> int:
+    """builtin_interfaces/Time -> int ns."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def set_stamp(stamp: Any, ns: int) -> None:
+    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
+
+
+def period_ns(rate_hz: float) -> int:
+    """Control period in integer ns (sim time advances in exact integer steps)."""
+    return int(round(1e9 / rate_hz))
+
+
+class StampMatcher:
+    """Collects the latest messages of several inputs by stamp and says when all inputs of one
+    stamp are present (lockstep: the controller steps only on joint_states, ground_contact and
+    reference of the same sample time, whatever order DDS delivers them in)."""
+
+    def __init__(self, names: Iterable[str], keep: int = 64) -> None:
+        self.names = tuple(names)
+        self.keep = keep
+        self.data: dict[str, dict[int, Any]] = {n: {} for n in self.names}
+
+    def add(self, name: str, ns: int, msg: Any) -> None:
+        d = self.data[name]
+        d[ns] = msg
+        if len(d) > self.keep:
+            for old in sorted(d)[:len(d) - self.keep]:
+                del d[old]
+
+    def complete(self, ns: int) -> dict[str, Any] | None:
+        if all(ns in self.data[n] for n in self.names):
+            return {n: self.data[n][ns] for n in self.names}
+        return None
+
+    def drop_through(self, ns: int) -> None:
+        for d in self.data.values():
+            for old in [k for k in d if k <= ns]:
+                del d[old]
+
+
+# -- parameters from dataclasses --------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: Any
+    kind: int
+    description: str
+    optional: bool = False  # 0.0 stands for None
+    choices: tuple[str, ...] = ()
+    sequence: bool = False  # a tuple field, given as a YAML list in a string ('[0.1, 0.2]')
+
+
+def _yaml_list(value: Any) -> str:
+    return yaml.safe_dump(list(value), default_flow_style=True, width=10_000).strip()
+
+
+def _describe(name: str, cls: type) -> str:
+    leaf = name.rsplit('.', 1)[-1]
+    unit = next((u for suffix, u in _UNIT_HINTS if leaf.endswith(suffix)), '')
+    return (f'{name}{f" ({unit})" if unit else ""}: field {leaf} of csea_ros.model '
+            f'{cls.__name__}; validated by the model, source of the number in config/params')
+
+
+def dataclass_specs(obj: Any, prefix: str) -> list[ParamSpec]:
+    """One :class:`ParamSpec` per leaf field of the dataclass instance ``obj``."""
+    out: list[ParamSpec] = []
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        name = f'{prefix}.{f.name}'
+        value = getattr(obj, f.name)
+        tp = hints[f.name]
+        if dataclasses.is_dataclass(tp):
+            out += dataclass_specs(value, name)
+            continue
+        origin = typing.get_origin(tp)
+        optional = False
+        if origin in (typing.Union, types.UnionType):
+            args = [a for a in typing.get_args(tp) if a is not type(None)]
+            tp, optional = args[0], True
+            origin = typing.get_origin(tp)
+        desc = _describe(name, type(obj))
+        if origin is Literal:
+            choices = tuple(str(c) for c in typing.get_args(tp))
+            out.append(ParamSpec(name, value, ParameterType.PARAMETER_STRING,
+                                 desc + f'; one of {", ".join(choices)}', choices=choices))
+        elif tp is bool:
+            out.append(ParamSpec(name, bool(value), ParameterType.PARAMETER_BOOL, desc))
+        elif tp is float:
+            default = 0.0 if value is None else float(value)
+            if optional:
+                desc += '; 0.0 = not set (null)'
+            out.append(ParamSpec(name, default, ParameterType.PARAMETER_DOUBLE, desc, optional))
+        elif tp is str:
+            out.append(ParamSpec(name, str(value), ParameterType.PARAMETER_STRING, desc))
+        elif origin is tuple:
+            # ROS parameters cannot hold an empty typed array: a YAML list in a string.
+            out.append(ParamSpec(name, _yaml_list(value), ParameterType.PARAMETER_STRING,
+                                 desc + '; a YAML list in a string, e.g. "[0.1, 0.2]"',
+                                 sequence=True))
+        else:
+            raise TypeError(f'{name}: unsupported field type {tp!r}')
+    return out
+
+
+def _descriptor(spec: ParamSpec, read_only: bool) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=spec.name, type=spec.kind, description=spec.description,
+                            read_only=read_only)
+    if spec.kind == ParameterType.PARAMETER_DOUBLE:
+        leaf = spec.name.rsplit('.', 1)[-1]
+        if spec.name in _SIGNED:
+            lim = _SIGNED[spec.name]
+            d.floating_point_range = [FloatingPointRange(from_value=-lim, to_value=lim, step=0.0)]
+        elif leaf.endswith(('fraction', 'efficiency')):
+            d.floating_point_range = [FloatingPointRange(from_value=0.0, to_value=1.0, step=0.0)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=0.0, to_value=BIG, step=0.0)]
+    if spec.kind == ParameterType.PARAMETER_INTEGER:
+        lo, hi = (1, 100) if spec.name.endswith('substeps') else (0, 2 ** 31 - 1)
+        d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
+    if spec.choices:
+        d.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+    return d
+
+
+def unflatten(values: Mapping[str, Any], specs: Iterable[ParamSpec], prefix: str) -> dict:
+    """Nested mapping of the dataclass below ``prefix`` from dotted parameter values."""
+    out: dict = {}
+    for spec in specs:
+        if not spec.name.startswith(prefix + '.'):
+            continue
+        value = values[spec.name]
+        if spec.optional and value == 0.0:
+            value = None
+        if spec.sequence:
+            try:
+                value = yaml.safe_load(value) if value.strip() else []
+            except yaml.YAMLError as exc:
+                raise ParameterError(f'{spec.name}: not a YAML list: {exc}') from None
+        node = out
+        parts = spec.name[len(prefix) + 1:].split('.')
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return out
+
+
+def system_specs() -> list[ParamSpec]:
+    return dataclass_specs(SystemParams(), 'params')
+
+
+def reference_specs() -> list[ParamSpec]:
+    return dataclass_specs(ReferenceSpec(), 'reference')
+
+
+def run_specs() -> list[ParamSpec]:
+    """Run-level scenario settings (everything a node needs besides the parameter set)."""
+    return [
+        ParamSpec('scenario.name', 'unnamed', ParameterType.PARAMETER_STRING,
+                  'scenario name (metadata only)'),
+        ParamSpec('scenario.duration_s', 10.0, ParameterType.PARAMETER_DOUBLE,
+                  'run length (s); the runner writes the scenario\'s cycles x period'),
+        ParamSpec('scenario.seed', 0, ParameterType.PARAMETER_INTEGER,
+                  'seed of the random generator (load noise, then sensor noise)'),
+        ParamSpec('scenario.substeps', 4, ParameterType.PARAMETER_INTEGER,
+                  'RK4 sub-steps of the plant per control period, 1..100'),
+        ParamSpec('scenario.disturbance_yaml', '{}', ParameterType.PARAMETER_STRING,
+                  'the scenario\'s disturbance section as YAML/JSON (pulses, ramps, '
+                  'torque_noise_std_nm), validated by csea_ros.model.scenario'),
+    ]
+
+
+def scenario_document(values: Mapping[str, Any], specs: list[ParamSpec]) -> dict:
+    """The merged scenario document (as :func:`csea_ros.model.scenario.load_scenario` builds it)
+    from parameter values."""
+    doc: dict = {'params': unflatten(values, specs, 'params')}
+    if any(s.name.startswith('reference.') for s in specs):
+        doc['reference'] = unflatten(values, specs, 'reference')
+    if 'scenario.name' in values:
+        doc['name'] = values['scenario.name']
+        doc['duration_s'] = values['scenario.duration_s']
+        doc['seed'] = values['scenario.seed']
+        doc['simulation'] = {'substeps': values['scenario.substeps']}
+        try:
+            dist = yaml.safe_load(values['scenario.disturbance_yaml'] or '{}')
+        except yaml.YAMLError as exc:
+            raise ParameterError(f'scenario.disturbance_yaml: not valid YAML: {exc}') from None
+        doc['disturbance'] = dist or {}
+    else:
+        doc['duration_s'] = 1.0
+    return doc
+
+
+def scenario_from_values(values: Mapping[str, Any], specs: list[ParamSpec]) -> Scenario:
+    """Validate (once, by the model) and build the scenario the node runs."""
+    doc = scenario_document(values, specs)
+    return _build(doc, Path(str(doc.get('name', 'node'))))
+
+
+def scenario_to_values(scenario: Scenario) -> dict[str, Any]:
+    """Dotted parameter values of a scenario (what the runner writes into params files)."""
+    from ..model.params import to_mapping
+    out: dict[str, Any] = {}
+
+    def walk(prefix: str, m: Any) -> None:
+        if isinstance(m, dict):
+            for k, v in m.items():
+                walk(f'{prefix}.{k}', v)
+        elif isinstance(m, (tuple, list)):
+            out[prefix] = _yaml_list(float(x) for x in m)
+        else:
+            out[prefix] = 0.0 if m is None else (float(m) if isinstance(m, int)
+                                                  and not isinstance(m, bool) else m)
+    walk('params', to_mapping(scenario.params))
+    walk('reference', to_mapping(scenario.reference))
+    dist = {'pulses': [dataclasses.asdict(p) for p in scenario.disturbance.pulses],
+            'ramps': [dataclasses.asdict(r) for r in scenario.disturbance.ramps],
+            'torque_noise_std_nm': scenario.disturbance.torque_noise_std_nm}
+    out.update({'scenario.name': scenario.name,
+                'scenario.duration_s': float(scenario.run_duration_s),
+                'scenario.seed': int(scenario.seed), 'scenario.substeps': int(scenario.substeps),
+                'scenario.disturbance_yaml': yaml.safe_dump(dist, default_flow_style=True,
+                                                            width=10_000).strip()})
+    return out
+
+
+def nest(values: Mapping[str, Any]) -> dict:
+    """Dotted names -> nested mapping (the layout of a --params-file)."""
+    out: dict = {}
+    for key, value in values.items():
+        node = out
+        parts = key.split('.')
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return out
+
+
+_ = DisturbanceSpec  # re-exported for node modules
+
+
+class ModelParameters:
+    """Declares parameter specs on a node, validates every change through ``build`` (a model
+    constructor that raises :class:`ParameterError`) and calls ``apply`` with the new model
+    object after a successful runtime change."""
+
+    def __init__(self, node: Any, specs: list[ParamSpec],
+                 read_only: Callable[[str], bool],
+                 build: Callable[[dict[str, Any]], Any],
+                 apply: Callable[[Any, dict[str, Any]], None] | None = None) -> None:
+        self.node = node
+        self.specs = specs
+        self.build = build
+        self.apply = apply
+        for spec in specs:
+            node.declare_parameter(spec.name, spec.default, _descriptor(spec, read_only(spec.name)))
+        self.values: dict[str, Any] = {s.name: node.get_parameter(s.name).value for s in specs}
+        for spec in specs:  # choices are checked here too, with the model's message below
+            if spec.choices and self.values[spec.name] not in spec.choices:
+                raise ParameterError(f'{spec.name}: expected one of {spec.choices}, got '
+                                     f'{self.values[spec.name]!r}')
+        self.model = build(dict(self.values))  # raises ParameterError: the node does not start
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _on_set(self, params: list[Any]) -> SetParametersResult:
+        known = {s.name for s in self.specs}
+        candidate = dict(self.values)
+        for p in params:
+            if p.name in known:
+                candidate[p.name] = p.value
+        if candidate == self.values:
+            return SetParametersResult(successful=True)
+        for p in params:
+            v = p.value
+            if isinstance(v, float) and not math.isfinite(v):
+                return SetParametersResult(successful=False,
+                                           reason=f'{p.name}: expected a finite number, got {v}')
+        try:
+            model = self.build(candidate)
+        except (ParameterError, ValueError) as exc:
+            self.node.get_logger().warning(f'rejected parameter change: {exc}')
+            return SetParametersResult(successful=False, reason=str(exc))
+        changed = {k: v for k, v in candidate.items() if self.values.get(k) != v}
+        self.values = candidate
+        self.model = model
+        if self.apply is not None:
+            self.apply(model, changed)
+        self.node.get_logger().info(f'parameters changed: {changed}')
+        return SetParametersResult(successful=True)
+
+
+# -- process entry point -----------------------------------------------------------------------
+
+def _ros_args(argv: list[str]) -> list[str]:
+    return argv[argv.index('--ros-args') + 1:] if '--ros-args' in argv else []
+
+
+def missing_params_files(argv: list[str]) -> list[str]:
+    args = _ros_args(argv)
+    return [args[i + 1] for i, a in enumerate(args[:-1])
+            if a == '--params-file' and not Path(args[i + 1]).is_file()]
+
+
+def main_for(node_factory: Callable[[], Any], name: str, doc: str,
+             argv: list[str] | None = None) -> int:
+    """Run a node until SIGINT/SIGTERM or until it sets ``node.finished``; clean shutdown."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    argv = list(sys.argv if argv is None else argv)
+    own = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+    if '-h' in own or '--help' in own:
+        print(f'usage: {name} [--ros-args --params-file FILE -p name:=value -r from:=to]\n\n'
+              + (doc or '').strip())
+        return EXIT_OK
+    missing = missing_params_files(argv)
+    if missing:
+        print(f'[{name}] error: params file not found: {", ".join(missing)}', file=sys.stderr,
+              flush=True)
+        return EXIT_CONFIG_ERROR
+    stop: dict[str, int | None] = {'signal': None}
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop['signal'] = signum
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # malformed --ros-args or params file: rcl reports RCLError
+        print(f'[{name}] error: cannot initialise ROS: {err}', file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR
+    node = None
+    status = EXIT_OK
+    try:
+        try:
+            node = node_factory()
+        except ParameterError as err:
+            print(f'[{name}] error: invalid parameter: {err}', file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
+        except Exception as err:  # rclpy parameter type/range exceptions
+            kind = type(err).__name__
+            if 'Parameter' in kind:
+                print(f'[{name}] error: invalid parameter ({kind}): {err}', file=sys.stderr,
+                      flush=True)
+                return EXIT_CONFIG_ERROR
+            raise
+        executor = make_executor()
+        executor.add_node(node)
+        try:
+            while stop['signal'] is None and rclpy.ok() and not getattr(node, 'finished', False):
+                executor.spin_once(timeout_sec=0.05)
+            linger = float(getattr(node, 'linger_s', 0.0)) if stop['signal'] is None else 0.0
+            if linger > 0:  # let reliable retransmissions of the last samples complete
+                import time
+                end = time.monotonic() + linger
+                while time.monotonic() < end and stop['signal'] is None:
+                    executor.spin_once(timeout_sec=0.02)
+            status = int(getattr(node, 'exit_status', EXIT_OK))
+        except Exception as err:
+            print(f'[{name}] error: {err!r}', file=sys.stderr, flush=True)
+            status = EXIT_RUNTIME_ERROR
+        finally:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            executor.remove_node(node)
+            executor.shutdown()
+        return status
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def make_executor() -> Any:
+    """EventsExecutor where available (lower latency), else SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor()

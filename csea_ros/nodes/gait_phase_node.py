@@ -1,0 +1,118 @@
+"""``gait_phase``: stance / swing-flexion / swing-extension, gait progress and cycle period from
+the leg's own signals, as a node around :class:`csea_ros.model.gait_phase.GaitPhaseDetector`.
+
+    ros2 run csea_ros gait_phase --ros-args --params-file config/nodes/gait_phase.yaml
+
+One ``gait_phase`` (csea_msgs/GaitPhase, ``detector`` = ``contact+knee_velocity``) per
+``joint_states`` sample, stamped with the sample's stamp: heel strike = rising edge of
+``ground_contact``, swing flexion / extension from the sign of the knee velocity (the knee-aware
+check the thesis asks for next to the reference-driven brake FSM, section 6.3).  In lockstep
+(``lockstep`` true) the joint state and the contact of the same stamp are paired, so the output
+is deterministic; in real time the newest contact is used.
+
+Parameters (``detector.*``, validated by :class:`~csea_ros.model.gait_phase.GaitPhaseParams`):
+``initial_cycle_period_s``, ``min_cycle_period_s``, ``max_cycle_period_s`` and
+``extension_velocity_rad_per_s``, all settable at runtime (the detector keeps its state).
+
+QoS: inputs reliable keep-last 100 in lockstep, best-effort keep-last-1 in real time; output
+reliable keep-last 100 (phase events must not be lost).
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from csea_msgs.msg import GaitPhase, GroundContact
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ..model.gait_phase import GaitPhaseDetector, GaitPhaseParams
+from .common import (
+    ModelParameters,
+    StampMatcher,
+    dataclass_specs,
+    latest_only,
+    main_for,
+    reliable,
+    stamp_ns,
+    unflatten,
+)
+
+NODE_NAME = 'gait_phase'
+DETECTOR = 'contact+knee_velocity'
+
+
+class GaitPhaseNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.declare_parameter('lockstep', True, ParameterDescriptor(
+            description='true: pair joint_states and ground_contact by stamp', read_only=True,
+            type=ParameterType.PARAMETER_BOOL))
+        self.lockstep = bool(self.get_parameter('lockstep').value)
+        self.specs = dataclass_specs(GaitPhaseParams(), 'detector')
+        self.params = ModelParameters(self, self.specs, lambda _n: False, self._build,
+                                      self._apply)
+        self.detector = GaitPhaseDetector(self.params.model)
+        self.matcher = StampMatcher(('joint_states', 'ground_contact'))
+        self.contact: GroundContact | None = None
+        qos = reliable(100) if self.lockstep else latest_only()
+        self.pub = self.create_publisher(GaitPhase, 'gait_phase', reliable(100))
+        self.create_subscription(JointState, 'joint_states', self._on_state, qos)
+        self.create_subscription(GroundContact, 'ground_contact', self._on_contact, qos)
+        self.last_ns = -1
+
+    def _build(self, values: dict[str, Any]) -> GaitPhaseParams:
+        return GaitPhaseParams(**unflatten(values, self.specs, 'detector')).validate()
+
+    def _apply(self, params: GaitPhaseParams, _changed: dict[str, Any]) -> None:
+        self.detector.params = dataclasses.replace(params)
+
+    def _on_contact(self, msg: GroundContact) -> None:
+        self.contact = msg
+        if self.lockstep:
+            ns = stamp_ns(msg.header.stamp)
+            self.matcher.add('ground_contact', ns, msg)
+            self._try(ns)
+
+    def _on_state(self, msg: JointState) -> None:
+        ns = stamp_ns(msg.header.stamp)
+        if self.lockstep:
+            self.matcher.add('joint_states', ns, msg)
+            self._try(ns)
+        elif self.contact is not None:
+            self._update(ns, msg, self.contact)
+
+    def _try(self, ns: int) -> None:
+        if ns <= self.last_ns:
+            return
+        got = self.matcher.complete(ns)
+        if got is not None:
+            self.matcher.drop_through(ns)
+            self.last_ns = ns
+            self._update(ns, got['joint_states'], got['ground_contact'])
+
+    def _update(self, ns: int, state: JointState, contact: GroundContact) -> None:
+        try:
+            knee_velocity = float(state.velocity[list(state.name).index('knee')])
+            est = self.detector.update(ns * 1e-9, bool(contact.contact), knee_velocity)
+        except (ValueError, IndexError) as exc:
+            self.get_logger().warning(f'sample ignored: {exc}', throttle_duration_sec=1.0)
+            return
+        msg = GaitPhase()
+        msg.header.stamp = state.header.stamp
+        msg.phase = int(est.phase)
+        msg.progress = float(est.progress)
+        msg.cycle_period_s = float(est.cycle_period_s)
+        msg.cycle_count = int(est.cycle_count)
+        msg.detector = DETECTOR
+        self.pub.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    return main_for(GaitPhaseNode, NODE_NAME, __doc__, args)
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

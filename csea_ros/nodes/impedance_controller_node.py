@@ -1,0 +1,328 @@
+"""``impedance_controller``: brake FSM (section 6.3) + impedance law (Eq 6.3, 6.19) + friction
+compensation (Eq 7.3) + torque limit, as a node around
+:class:`csea_ros.model.control.ImpedanceController`.
+
+    ros2 run csea_ros impedance_controller --ros-args --params-file \\
+        config/nodes/impedance_controller.yaml
+
+One control step per ``joint_states`` sample, with the ``ground_contact`` (heel strike, FSM
+state 1) and ``reference`` samples:
+
+* lockstep (``lockstep`` true): the step for sample k runs when joint_states, ground_contact and
+  reference stamped k T have all arrived (any order); the reference's age is then zero and the
+  step is bit-identical to the in-process loop.  A repeated sample (the plant's start-up resend)
+  is answered with the command already computed for it.
+* real time: the step runs on each joint_states arrival with the newest reference and contact;
+  the reference is carried forward from its stamp to the sample's stamp by its derivatives
+  (:func:`csea_ros.model.latency.advance_reference`), so topic latency adds no tracking error.
+
+Safe state (never a stale or bad input): a joint state older than
+``params.controller.max_state_age_s`` or a reference older than
+``params.controller.max_reference_age_s`` (age = node clock minus stamp), a non-finite value,
+or ``estop`` true -> torque 0, ``mode`` MODE_FAULT, ``fault_code``/``fault_reason`` in
+``controller_state``, the FSM does not advance.  Brake policy (``fault_brake``): ``release``
+(default) = the brake's own fail-safe state (the specimen's brake is energised = locked and
+releases on power loss, so a fault behaves like a power loss and the leg is free), ``engage`` =
+lock the actuator, ``hold`` = keep the last commanded brake state (stays locked in stance, free
+in swing).  In real time a watchdog (every ``max_state_age_s``) publishes the safe command when
+no fresh joint state arrives.  The fault clears by itself when fresh valid input returns.
+
+Parameters: the model's :class:`~csea_ros.model.params.SystemParams` under ``params.``
+(validated by the model at start and on every change).  Runtime-settable: the gains of both
+swing states (``params.controller.swing_flexion.*``, ``swing_extension.*``), friction
+compensation, the FSM triggers (``params.controller.fsm.*``) and the age limits; everything else
+(plant model, rate, filters, parameter error factor) is read-only.  A change keeps the FSM state
+and the filter states.
+
+Topics (relative): subscribes ``joint_states``, ``ground_contact``, ``reference`` (lockstep:
+reliable keep-last 100; real time: best-effort keep-last-1, the newest sample only) and
+``estop`` (std_msgs/Bool, reliable); publishes ``actuator_command`` (torque and brake in one
+message; reliable keep-last 100) and ``controller_state`` (reliable keep-last 100).  Both are
+stamped with the stamp of the joint-state sample they answer (in lockstep = the time they were
+computed), which makes the sensor-to-command latency measurable at the plant.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from csea_msgs.msg import ActuatorCommand, ControllerState, GroundContact, KneeReference
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+
+from ..model.control import ControlOutput, ImpedanceController, Measurement, ReferencePoint
+from ..model.electrical import power_series
+from ..model.fsm import FsmState
+from ..model.latency import advance_reference, is_stale, reference_is_finite, sample_age_s
+from ..model.params import ParameterError, SystemParams, system_from_mapping
+from .common import (
+    ModelParameters,
+    StampMatcher,
+    latest_only,
+    main_for,
+    reliable,
+    set_stamp,
+    stamp_ns,
+    system_specs,
+    unflatten,
+)
+
+NODE_NAME = 'impedance_controller'
+_SETTABLE_PREFIXES = ('params.controller.swing_flexion.', 'params.controller.swing_extension.',
+                      'params.controller.fsm.')
+_SETTABLE = {'params.controller.friction_compensation',
+             'params.controller.friction_compensation_velocity',
+             'params.controller.max_state_age_s', 'params.controller.max_reference_age_s'}
+FAULT_BRAKE_POLICIES = ('release', 'engage', 'hold')
+
+
+def runtime_settable(name: str) -> bool:
+    return name in _SETTABLE or name.startswith(_SETTABLE_PREFIXES)
+
+
+def reference_from_msg(msg: KneeReference) -> ReferencePoint:
+    period = msg.cycle_period_s if msg.cycle_period_s > 0 else math.inf
+    return ReferencePoint((msg.knee_angle, msg.knee_velocity, msg.knee_acceleration),
+                          (msg.knee_torque, msg.knee_torque_rate, msg.knee_torque_accel),
+                          (msg.actuator_angle, msg.actuator_velocity, msg.actuator_acceleration),
+                          msg.progress, period)
+
+
+class ImpedanceControllerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.declare_parameter('lockstep', True, ParameterDescriptor(
+            description='true: step on matching stamps (deterministic); false: real time',
+            type=ParameterType.PARAMETER_BOOL, read_only=True))
+        self.declare_parameter('fault_brake', 'release', ParameterDescriptor(
+            description='brake in the safe state: release (fail-safe, = power loss), engage, '
+            'hold (last commanded)', type=ParameterType.PARAMETER_STRING, read_only=True,
+            additional_constraints='one of: release, engage, hold'))
+        self.lockstep = bool(self.get_parameter('lockstep').value)
+        self.fault_brake = str(self.get_parameter('fault_brake').value)
+        if self.fault_brake not in FAULT_BRAKE_POLICIES:
+            raise ParameterError(f'fault_brake: expected one of {FAULT_BRAKE_POLICIES}, got '
+                                 f'{self.fault_brake!r}')
+        self.specs = system_specs()
+        self.params = ModelParameters(self, self.specs, lambda n: not runtime_settable(n),
+                                      self._build, self._apply)
+        self.system: SystemParams = self.params.model
+        self.controller = ImpedanceController(self.system)
+        self._limits()
+        self.last_brake = False
+        self.estop = False
+        self.latest_state: JointState | None = None
+        self.latest_ref: KneeReference | None = None
+        self.latest_contact: GroundContact | None = None
+        self.matcher = StampMatcher(('joint_states', 'ground_contact', 'reference'))
+        self.answered: dict[int, tuple[ActuatorCommand, ControllerState]] = {}
+        self.last_stepped_ns = -1
+        self.last_output_ns = 0
+        qos_in = reliable(100) if self.lockstep else latest_only()
+        self.pub_cmd = self.create_publisher(ActuatorCommand, 'actuator_command', reliable(100))
+        self.pub_state = self.create_publisher(ControllerState, 'controller_state', reliable(100))
+        self.create_subscription(JointState, 'joint_states', self._on_state, qos_in)
+        self.create_subscription(KneeReference, 'reference', self._on_reference, qos_in)
+        self.create_subscription(GroundContact, 'ground_contact', self._on_contact, qos_in)
+        self.create_subscription(Bool, 'estop', self._on_estop, reliable(10))
+        self.watchdog = None
+        if not self.lockstep:
+            self.watchdog = self.create_timer(self.max_state_age, self._on_watchdog,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f'impedance controller at {self.system.controller.rate_hz:g} Hz, '
+                               f'{"lockstep" if self.lockstep else "real time"}, fault brake '
+                               f'{self.fault_brake}')
+
+    # -- parameters ---------------------------------------------------------------------------
+    def _build(self, values: dict[str, Any]) -> SystemParams:
+        return system_from_mapping(unflatten(values, self.specs, 'params'))
+
+    def _apply(self, system: SystemParams, _changed: dict[str, Any]) -> None:
+        """New gains / FSM triggers; FSM state and filter states carry over."""
+        old = self.controller
+        new = ImpedanceController(system)
+        new.fsm.state = old.fsm.state
+        new.fsm._last_contact = old.fsm._last_contact
+        new.fsm._stance_start_s = old.fsm._stance_start_s
+        new.fsm.transitions = old.fsm.transitions
+        for f_new, f_old in ((new.velocity_filter, old.velocity_filter),
+                             (new.spring_filter, old.spring_filter)):
+            f_new.y, f_new.initialised = f_old.y, f_old.initialised
+        self.system = system
+        self.controller = new
+        self._limits()
+
+    def _limits(self) -> None:
+        c = self.system.controller
+        self.max_state_age = c.max_state_age_s
+        self.max_ref_age = c.max_reference_age_s
+
+    # -- inputs -------------------------------------------------------------------------------
+    def _on_estop(self, msg: Bool) -> None:
+        self.estop = bool(msg.data)
+
+    def _on_contact(self, msg: GroundContact) -> None:
+        self.latest_contact = msg
+        if self.lockstep:
+            self.matcher.add('ground_contact', stamp_ns(msg.header.stamp), msg)
+            self._try_lockstep(stamp_ns(msg.header.stamp))
+
+    def _on_reference(self, msg: KneeReference) -> None:
+        self.latest_ref = msg
+        if self.lockstep:
+            self.matcher.add('reference', stamp_ns(msg.header.stamp), msg)
+            self._try_lockstep(stamp_ns(msg.header.stamp))
+
+    def _on_state(self, msg: JointState) -> None:
+        ns = stamp_ns(msg.header.stamp)
+        self.latest_state = msg
+        if self.lockstep:
+            if ns in self.answered:  # a repeated sample: answer it again, do not step twice
+                cmd, st = self.answered[ns]
+                self.pub_cmd.publish(cmd)
+                self.pub_state.publish(st)
+                return
+            self.matcher.add('joint_states', ns, msg)
+            self._try_lockstep(ns)
+        else:
+            self._step(msg, self.latest_ref, self.latest_contact)
+
+    def _try_lockstep(self, ns: int) -> None:
+        if ns <= self.last_stepped_ns:
+            return
+        got = self.matcher.complete(ns)
+        if got is None:
+            return
+        self.matcher.drop_through(ns)
+        self.last_stepped_ns = ns
+        self._step(got['joint_states'], got['reference'], got['ground_contact'])
+
+    def _on_watchdog(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        if now - self.last_output_ns < self.max_state_age * 1e9:
+            return
+        reason = 'no joint state received' if self.latest_state is None else \
+            'joint state older than max_state_age_s'
+        self._publish_safe(now, ControllerState.FAULT_STALE_STATE, reason, None)
+
+    # -- the step -----------------------------------------------------------------------------
+    def _measurement(self, msg: JointState) -> Measurement | None:
+        try:
+            ik, ia = list(msg.name).index('knee'), list(msg.name).index('actuator')
+            m = Measurement(float(msg.position[ia]), float(msg.velocity[ia]),
+                            float(msg.position[ik]))
+        except (ValueError, IndexError):
+            return None
+        if not all(math.isfinite(v) for v in (m.actuator_angle, m.actuator_velocity,
+                                              m.knee_angle)):
+            return None
+        return m
+
+    def _step(self, state: JointState, ref_msg: KneeReference | None,
+              contact: GroundContact | None) -> None:
+        t_ns = stamp_ns(state.header.stamp)
+        now = self.get_clock().now().nanoseconds
+        if self.estop:
+            return self._publish_safe(t_ns, ControllerState.FAULT_ESTOP, 'estop', None)
+        if is_stale(sample_age_s(now, t_ns), self.max_state_age):
+            return self._publish_safe(t_ns, ControllerState.FAULT_STALE_STATE,
+                                      f'joint state {sample_age_s(now, t_ns) * 1e3:.1f} ms old',
+                                      None)
+        if ref_msg is None:
+            return self._publish_safe(t_ns, ControllerState.FAULT_STALE_REFERENCE,
+                                      'no reference received', None)
+        ref_ns = stamp_ns(ref_msg.header.stamp)
+        if is_stale(sample_age_s(now, ref_ns), self.max_ref_age):
+            return self._publish_safe(t_ns, ControllerState.FAULT_STALE_REFERENCE,
+                                      f'reference {sample_age_s(now, ref_ns) * 1e3:.1f} ms old',
+                                      None)
+        if contact is None or is_stale(sample_age_s(now, stamp_ns(contact.header.stamp)),
+                                       self.max_state_age):
+            return self._publish_safe(t_ns, ControllerState.FAULT_STALE_STATE,
+                                      'ground contact missing or stale', None)
+        meas = self._measurement(state)
+        rp = reference_from_msg(ref_msg)
+        if meas is None or not reference_is_finite(rp):
+            return self._publish_safe(t_ns, ControllerState.FAULT_BAD_INPUT,
+                                      'joint state or reference not finite / malformed', None)
+        rp = advance_reference(rp, (t_ns - ref_ns) * 1e-9)
+        out = self.controller.step(t_ns * 1e-9 if not self.lockstep else self._t_s(t_ns), meas,
+                                   rp, bool(contact.contact))
+        self._publish(t_ns, out, meas)
+
+    def _t_s(self, t_ns: int) -> float:
+        """Sample time as the in-process loop has it: k T (float) for integer k."""
+        period_ns = int(round(1e9 / self.system.controller.rate_hz))
+        return int(round(t_ns / period_ns)) * self.system.controller.period_s
+
+    def _publish(self, t_ns: int, out: ControlOutput, meas: Measurement) -> None:
+        mode = ActuatorCommand.MODE_BRAKE if out.fsm_state == FsmState.STANCE else \
+            ActuatorCommand.MODE_IMPEDANCE
+        cmd = ActuatorCommand()
+        set_stamp(cmd.header.stamp, t_ns)
+        cmd.motor_torque = float(out.torque_nm)
+        cmd.brake_engage = bool(out.brake_engage)
+        cmd.mode = mode
+        cmd.fsm_state = int(out.fsm_state)
+        self.pub_cmd.publish(cmd)
+        st = ControllerState()
+        st.header.stamp = cmd.header.stamp
+        st.fsm_state = int(out.fsm_state)
+        st.brake_engaged = bool(out.brake_engage)
+        st.knee_error = float(out.knee_error)
+        st.actuator_error = float(out.actuator_error)
+        st.actuator_velocity_error = float(out.actuator_velocity_error)
+        st.control_input = float(out.control_input)
+        st.torque_command = float(out.torque_nm)
+        st.torque_impedance = float(out.torque_impedance)
+        st.torque_friction_compensation = float(out.torque_friction)
+        st.torque_inertia_shaping = float(out.torque_inertia_shaping)
+        st.spring_torque_estimate = float(out.spring_torque_estimate)
+        p = power_series(self.system, np.array([out.torque_nm]),
+                         np.array([meas.actuator_velocity]), np.array([out.brake_engage]))
+        st.mechanical_power = float(p.mechanical_w[0])
+        st.electrical_power = float(p.total_w[0])
+        st.storage_function = float(out.storage_function)
+        st.fault_code = ControllerState.FAULT_NONE
+        self.pub_state.publish(st)
+        self._remember(t_ns, cmd, st)
+        self.last_brake = cmd.brake_engage
+
+    def _publish_safe(self, t_ns: int, code: int, reason: str, _unused: Any) -> None:
+        brake = {'release': False, 'engage': True, 'hold': self.last_brake}[self.fault_brake]
+        cmd = ActuatorCommand()
+        set_stamp(cmd.header.stamp, t_ns)
+        cmd.motor_torque = 0.0
+        cmd.brake_engage = bool(brake)
+        cmd.mode = ActuatorCommand.MODE_FAULT
+        cmd.fsm_state = int(self.controller.fsm.state)
+        self.pub_cmd.publish(cmd)
+        st = ControllerState()
+        st.header.stamp = cmd.header.stamp
+        st.fsm_state = cmd.fsm_state
+        st.brake_engaged = cmd.brake_engage
+        st.fault_code = int(code)
+        st.fault_reason = reason
+        self.pub_state.publish(st)
+        self._remember(t_ns, cmd, st)
+        self.get_logger().warning(f'safe state: {reason}', throttle_duration_sec=1.0)
+
+    def _remember(self, t_ns: int, cmd: ActuatorCommand, st: ControllerState) -> None:
+        self.last_output_ns = self.get_clock().now().nanoseconds
+        if self.lockstep:
+            self.answered[t_ns] = (cmd, st)
+            if len(self.answered) > 16:
+                del self.answered[min(self.answered)]
+
+
+def main(args: list[str] | None = None) -> int:
+    return main_for(ImpedanceControllerNode, NODE_NAME, __doc__, args)
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

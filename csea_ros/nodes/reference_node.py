@@ -1,0 +1,145 @@
+"""``reference``: the knee / actuator reference (csea_msgs/KneeReference) of a scenario.
+
+    ros2 run csea_ros reference --ros-args --params-file config/nodes/reference.yaml
+
+Thin wrapper of :meth:`csea_ros.model.scenario.Scenario.build_reference`: the Fourier gait
+reference scaled by body mass and cycle time (section 4.1), sine / scaled gait / hold test
+trajectories (section 7.1), the pendulum's own torque (section 7.5), and the desired actuator
+trajectory theta_a,d = theta_ext,d + tau_ext,d / k_s (Eq 6.24) with analytic derivatives
+(the adjusted locked-stance trajectories of section 4.3 when ``reference.stance_lock_fraction``
+is set).  Each message carries the sample's time derivatives, so a consumer can carry it forward
+by its age (:func:`csea_ros.model.latency.advance_reference`).
+
+Timing (``lockstep``, read-only):
+
+* lockstep (true): one reference per ``/clock`` tick, evaluated at exactly k T (k from the clock
+  in integer ns) and stamped k T: the sample the controller needs for step k, bit-identical to
+  the in-process loop.
+* real time (false): a wall-clock timer at ``params.controller.rate_hz`` publishes the reference
+  for "now"; time 0 of the reference is the stamp of the first ``joint_states`` sample (the start
+  of the plant), before that nothing is published.
+
+Runtime-settable (validated by the model; the trajectory is rebuilt, time keeps running):
+``reference.cycle_period_s``, ``reference.subject_mass_kg``, ``reference.amplitude_rad``,
+``reference.frequency_hz``, ``reference.hold_angle_rad``.  Everything else is read-only.
+
+``cycle_period_s`` in the message is 0 for a non-periodic reference (hold);
+``ground_contact_expected`` is the scenario's contact signal at that time.
+
+QoS: ``reference`` reliable keep-last 100 (the controller and the recorder need every sample in
+lockstep; in real time the controller subscribes best-effort keep-last-1).  ``/clock`` reliable
+keep-last 100 (every tick); ``joint_states`` (real time, first sample only) best-effort.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from csea_msgs.msg import KneeReference
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from ..model.scenario import Scenario
+from ..model.simulation import ground_contact_signal
+from .common import (
+    ModelParameters,
+    latest_only,
+    main_for,
+    period_ns,
+    reference_specs,
+    reliable,
+    set_stamp,
+    stamp_ns,
+    system_specs,
+)
+from .common import (
+    scenario_from_values as _scenario,
+)
+
+NODE_NAME = 'reference'
+RUNTIME_SETTABLE = {'reference.cycle_period_s', 'reference.subject_mass_kg',
+                    'reference.amplitude_rad', 'reference.frequency_hz',
+                    'reference.hold_angle_rad'}
+
+
+class ReferenceNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.declare_parameter('lockstep', True, ParameterDescriptor(
+            description='true: one sample per /clock tick at k T; false: wall-clock timer',
+            type=ParameterType.PARAMETER_BOOL, read_only=True))
+        self.lockstep = bool(self.get_parameter('lockstep').value)
+        self.specs = system_specs() + reference_specs()
+        self.params = ModelParameters(self, self.specs, lambda n: n not in RUNTIME_SETTABLE,
+                                      self._build, self._apply)
+        self._apply(self.params.model, {})
+        self.period_ns = period_ns(self.scenario.params.controller.rate_hz)
+        self.period_s = self.scenario.params.controller.period_s
+        self.pub = self.create_publisher(KneeReference, 'reference', reliable(100))
+        self.t0_ns: int | None = None
+        if self.lockstep:
+            self.sub = self.create_subscription(ClockMsg, '/clock', self._on_clock, reliable(100))
+        else:
+            self.sub = self.create_subscription(JointState, 'joint_states', self._on_state,
+                                                latest_only())
+            self.timer = self.create_timer(self.period_s, self._on_timer,
+                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f'reference {self.scenario.reference.trajectory} / '
+                               f'{self.scenario.reference.torque}, '
+                               f'{"lockstep" if self.lockstep else "real time"}')
+
+    def _build(self, values: dict[str, Any]) -> Scenario:
+        sc = _scenario(values, self.specs)
+        sc.build_reference(None)  # every check of the reference runs here, once
+        return sc
+
+    def _apply(self, scenario: Scenario, _changed: dict[str, Any]) -> None:
+        self.scenario = scenario
+        self.reference = scenario.build_reference(None)
+        tr = self.reference.trajectory
+        self.gait = getattr(tr, 'model', None) or getattr(
+            getattr(self.reference, 'torque_model', None), 'model', None)
+
+    def sample(self, t_s: float, stamp: int) -> KneeReference:
+        """The reference at t as a message (Eq 6.24 and derivatives from the model)."""
+        r = self.reference.evaluate(np.array(t_s))
+        msg = KneeReference()
+        set_stamp(msg.header.stamp, stamp)
+        msg.knee_angle, msg.knee_velocity, msg.knee_acceleration = (float(x) for x in r.knee)
+        msg.knee_torque, msg.knee_torque_rate, msg.knee_torque_accel = (float(x)
+                                                                        for x in r.torque)
+        msg.actuator_angle, msg.actuator_velocity, msg.actuator_acceleration = (
+            float(x) for x in r.actuator)
+        msg.progress = float(r.progress)
+        msg.cycle_period_s = float(r.cycle_period_s) if math.isfinite(r.cycle_period_s) else 0.0
+        contact = ground_contact_signal(self.scenario, self.gait, r, np.array(t_s))
+        msg.ground_contact_expected = bool(np.asarray(contact).reshape(-1)[0])
+        return msg
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        ns = stamp_ns(msg.clock)
+        k = int(round(ns / self.period_ns))
+        self.pub.publish(self.sample(k * self.period_s, k * self.period_ns))
+
+    def _on_state(self, msg: JointState) -> None:
+        if self.t0_ns is None:
+            self.t0_ns = stamp_ns(msg.header.stamp)
+
+    def _on_timer(self) -> None:
+        if self.t0_ns is None:
+            return
+        now = self.get_clock().now().nanoseconds
+        self.pub.publish(self.sample((now - self.t0_ns) * 1e-9, now))
+
+
+def main(args: list[str] | None = None) -> int:
+    return main_for(ReferenceNode, NODE_NAME, __doc__, args)
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

@@ -1,0 +1,362 @@
+"""``sim_plant``: the simulated test bench / orthosis (stands in for ``hardware_bridge``).
+
+    ros2 run csea_ros sim_plant --ros-args --params-file config/nodes/sim_plant.yaml
+
+Thin wrapper of :func:`csea_ros.model.simulation.prepare_run`: the same
+:class:`~csea_ros.model.plant.Plant` (Eq 4.10 / Eq 6.2, brake Eq 5.1), the same
+:class:`~csea_ros.model.plant.Sensors` and the same load, disturbance and ground-contact
+samples as the in-process ``simulate``, so a lockstep run reproduces it exactly.
+
+Clock modes (``clock_mode``, read-only):
+
+* ``lockstep``: the plant owns the time.  For step k it publishes ``/clock`` = k T, then the
+  sample k (``ground_contact``, ``joint_states``, ``imu``, ``sim/ground_truth``, all stamped k T),
+  and advances one control period only when the ``actuator_command`` stamped k T has arrived.
+  Deterministic: same parameters and seed, same messages.  Before step 0 it waits until the graph
+  shows the subscribers/publishers listed in ``wait_for`` (``sub:TOPIC:N`` / ``pub:TOPIC:N``)
+  plus ``start_settle_s``; a step whose command does not come within ``resend_after_s`` (wall
+  time) is published again (a start-up race; the controller answers a repeated sample with the
+  command it already computed).  After the last step it publishes ``/clock`` = duration and
+  exits 0 (after ``linger_s``).
+* ``realtime``: a wall-clock timer at the control rate (stand-in for hardware).  Each tick
+  advances one period with the newest command; a command older than ``command_timeout_s``
+  (or none) is replaced by the safe state: zero torque, brake released (the specimen's brake is
+  energised = locked and releases on power loss, so this is what a dead controller gets).  Stamps
+  are the node's clock.  Timing figures (period jitter, missed periods, sensor-to-command latency
+  = command arrival minus the stamp of the state it answers) are written to ``stats_path`` at exit.
+
+Topics (relative names; QoS reliable keep-last 100 in both modes: the recorder and lockstep need
+every sample, a real-time consumer subscribes best-effort keep-last-1 and gets the newest):
+
+* ``joint_states`` (sensor_msgs/JointState): joints ``knee`` and ``actuator``; position (rad) and
+  velocity (rad/s) as MEASURED by ``Sensors`` (encoder quantisation / ripple, IMU rate and noise;
+  knee velocity = the IMU gyro rate, modelled ideal); effort (N m): knee = spring torque on the leg
+  k_s (theta_a - theta_ext) from the measured angles, actuator = motor torque applied at the gear
+  output (see :mod:`csea_ros.model.plant_io`).
+* ``imu`` (sensor_msgs/Imu, frame ``knee``): orientation = rotation by the measured knee (shank)
+  angle about the joint axis +y (REP 103, y left: flexion positive), angular_velocity.y = knee
+  velocity; no linear acceleration (covariance[0] = -1).
+* ``ground_contact`` (csea_msgs/GroundContact): contact of the scenario (gait data GRF or stance
+  fraction); vertical force not modelled (0).
+* ``sim/ground_truth`` (std_msgs/Float64MultiArray): the true state, fields named in
+  ``layout.dim[0].label`` (:data:`GROUND_TRUTH_FIELDS`); published when ``publish_ground_truth``.
+* ``/clock`` (rosgraph_msgs/Clock), lockstep only.
+* subscribes ``actuator_command`` (csea_msgs/ActuatorCommand, reliable keep-last 100).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from csea_msgs.msg import ActuatorCommand, GroundContact
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from ..model.params import ParameterError
+from ..model.plant_io import axis_angle_quaternion, measured_efforts
+from ..model.simulation import RunSetup, diverged, prepare_run
+from .common import (
+    ModelParameters,
+    main_for,
+    period_ns,
+    reference_specs,
+    reliable,
+    run_specs,
+    scenario_from_values,
+    set_stamp,
+    stamp_ns,
+    system_specs,
+)
+
+NODE_NAME = 'sim_plant'
+GROUND_TRUTH_FIELDS = ('t_s', 'actuator_angle', 'actuator_velocity', 'knee_angle',
+                       'knee_velocity', 'spring_torque', 'load_torque', 'disturbance_torque',
+                       'brake_activation', 'brake_locked', 'applied_torque', 'step')
+
+
+def _desc(text: str, kind: int, read_only: bool = True) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, type=kind, read_only=read_only)
+
+
+class SimPlantNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        s, d, b = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
+                   ParameterType.PARAMETER_BOOL)
+        self.declare_parameter('clock_mode', 'lockstep', _desc(
+            'lockstep (publishes /clock, waits for each command) or realtime (wall timer)', s))
+        self.declare_parameter('wait_for', [''], _desc(
+            'lockstep start condition: sub:TOPIC:N / pub:TOPIC:N entries',
+            ParameterType.PARAMETER_STRING_ARRAY))
+        self.declare_parameter('start_settle_s', 0.3, _desc('wait after wait_for holds (s)', d))
+        self.declare_parameter('start_timeout_s', 30.0, _desc('give up waiting to start (s)', d))
+        self.declare_parameter('resend_after_s', 1.0, _desc(
+            'lockstep: publish a sample again when its command has not come (wall s)', d))
+        self.declare_parameter('command_timeout_s', 0.005, _desc(
+            'realtime: an older command is replaced by zero torque, brake released (s)', d))
+        self.declare_parameter('publish_ground_truth', True, _desc(
+            'publish sim/ground_truth', b))
+        self.declare_parameter('stats_path', '', _desc(
+            'realtime: write timing statistics (JSON) here at exit; empty: no file', s))
+        self.declare_parameter('linger_s', 0.5, _desc(
+            'after the last step keep spinning this long before exiting (s)', d))
+        mode = str(self.get_parameter('clock_mode').value)
+        if mode not in ('lockstep', 'realtime'):
+            raise ParameterError(f"clock_mode: expected 'lockstep' or 'realtime', got {mode!r}")
+        self.lockstep = mode == 'lockstep'
+        for name in ('start_settle_s', 'start_timeout_s', 'resend_after_s', 'command_timeout_s',
+                     'linger_s'):
+            v = float(self.get_parameter(name).value)
+            if not (math.isfinite(v) and v >= 0):
+                raise ParameterError(f'{name}: must be a finite number >= 0, got {v!r}')
+        self.linger_s = float(self.get_parameter('linger_s').value)
+        self.command_timeout_ns = int(float(self.get_parameter('command_timeout_s').value) * 1e9)
+        self.wait_for = self._parse_wait_for(list(self.get_parameter('wait_for').value or []))
+
+        specs = system_specs() + reference_specs() + run_specs()
+        self.params = ModelParameters(self, specs, lambda _n: True, self._build)
+        self.setup: RunSetup = self.params.model
+        sc = self.setup.scenario
+        self.period_ns = period_ns(sc.params.controller.rate_hz)
+        self.period_s = self.setup.period_s
+        self.stiffness = sc.params.actuator.stiffness_nm_per_rad
+        self.plant = self.setup.make_plant()
+        self.sensors = self.setup.make_sensors()
+        self.k = 0
+        self.applied = 0.0
+        self.finished = False
+        self.exit_status = 0
+        self._measured: tuple[float, float, float] | None = None
+        self._sent_wall = 0.0
+        self._started = False
+        self._ready_since: float | None = None
+        self._t_create = time.monotonic()
+        self._resends = 0
+
+        qos = reliable(100)
+        self.pub_js = self.create_publisher(JointState, 'joint_states', qos)
+        self.pub_imu = self.create_publisher(Imu, 'imu', qos)
+        self.pub_contact = self.create_publisher(GroundContact, 'ground_contact', qos)
+        self.pub_truth = (self.create_publisher(Float64MultiArray, 'sim/ground_truth', qos)
+                          if self.get_parameter('publish_ground_truth').value else None)
+        self.pub_clock = self.create_publisher(ClockMsg, '/clock', qos) if self.lockstep else None
+        self.sub_cmd = self.create_subscription(ActuatorCommand, 'actuator_command',
+                                                self._on_command, reliable(100))
+        self._js = JointState()
+        self._js.name = ['knee', 'actuator']
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # realtime bookkeeping
+        self._cmd: ActuatorCommand | None = None
+        self._cmd_arrival_ns = 0
+        self._tick_wall: list[int] = []
+        self._latency_ns: list[int] = []
+        self._state_stamps: dict[int, int] = {}
+        if self.lockstep:
+            self.timer = self.create_timer(0.02, self._lockstep_watch, clock=steady)
+        else:
+            self.timer = self.create_timer(self.period_s, self._realtime_tick, clock=steady)
+        self.get_logger().info(
+            f'{mode}: scenario {sc.name}, {self.setup.steps} steps of {self.period_s * 1e3:g} ms')
+
+    # -- configuration ------------------------------------------------------------------------
+    @staticmethod
+    def _parse_wait_for(items: list[str]) -> list[tuple[str, str, int]]:
+        out = []
+        for item in items:
+            if not item:
+                continue
+            parts = item.rsplit(':', 2)
+            if len(parts) != 3 or parts[0] not in ('sub', 'pub') or not parts[2].isdigit():
+                raise ParameterError(f'wait_for: expected sub:TOPIC:N or pub:TOPIC:N, got '
+                                     f'{item!r}')
+            out.append((parts[0], parts[1], int(parts[2])))
+        return out
+
+    def _build(self, values: dict[str, Any]) -> RunSetup:
+        return prepare_run(scenario_from_values(values, self.params_specs(values)))
+
+    def params_specs(self, _values: dict[str, Any]) -> list:
+        return system_specs() + reference_specs() + run_specs()
+
+    # -- publishing ---------------------------------------------------------------------------
+    def _publish_sample(self, stamp: int, measured: tuple[float, float, float]) -> None:
+        s = self.plant.state
+        k = self.k
+        a, v, knee = measured
+        knee_effort, act_effort = measured_efforts(self.stiffness, a, knee, self.applied)
+        contact = bool(self.setup.contact[k])
+        gc = GroundContact()
+        set_stamp(gc.header.stamp, stamp)
+        gc.contact = contact
+        self.pub_contact.publish(gc)
+        js = self._js
+        set_stamp(js.header.stamp, stamp)
+        js.position = [knee, a]
+        js.velocity = [s.knee_velocity, v]
+        js.effort = [knee_effort, act_effort]
+        self.pub_js.publish(js)
+        imu = Imu()
+        set_stamp(imu.header.stamp, stamp)
+        imu.header.frame_id = 'knee'
+        qx, qy, qz, qw = axis_angle_quaternion(knee)
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = \
+            qx, qy, qz, qw
+        imu.angular_velocity.y = s.knee_velocity
+        imu.linear_acceleration_covariance[0] = -1.0
+        self.pub_imu.publish(imu)
+        if self.pub_truth is not None:
+            gt = Float64MultiArray()
+            gt.layout.dim = [MultiArrayDimension(label=','.join(GROUND_TRUTH_FIELDS),
+                                                 size=len(GROUND_TRUTH_FIELDS),
+                                                 stride=len(GROUND_TRUTH_FIELDS))]
+            gt.data = [float(self.setup.t[k]), s.actuator_angle, s.actuator_velocity,
+                       s.knee_angle, s.knee_velocity, s.spring_torque, s.load_torque,
+                       float(self.setup.disturbance[k]), s.brake_activation, float(s.locked),
+                       self.applied, float(k)]
+            self.pub_truth.publish(gt)
+
+    def _publish_clock(self, ns: int) -> None:
+        msg = ClockMsg()
+        set_stamp(msg.clock, ns)
+        self.pub_clock.publish(msg)
+
+    # -- lockstep -----------------------------------------------------------------------------
+    def _graph_ready(self) -> bool:
+        for kind, topic, n in self.wait_for:
+            name = self.resolve_topic_name(topic)
+            count = self.count_subscribers(name) if kind == 'sub' else self.count_publishers(name)
+            if count < n:
+                return False
+        return self.count_publishers(self.resolve_topic_name('actuator_command')) >= 1
+
+    def _lockstep_watch(self) -> None:
+        now = time.monotonic()
+        if not self._started:
+            if self._graph_ready():
+                if self._ready_since is None:
+                    self._ready_since = now
+                if now - self._ready_since >= float(self.get_parameter('start_settle_s').value):
+                    self._started = True
+                    self.get_logger().info('graph ready: starting lockstep')
+                    self._lockstep_publish()
+            elif now - self._t_create > float(self.get_parameter('start_timeout_s').value):
+                self.get_logger().error(f'graph not ready after start_timeout_s: {self.wait_for}')
+                self.exit_status = 1
+                self.finished = True
+            return
+        if self.finished:
+            return
+        if now - self._sent_wall > float(self.get_parameter('resend_after_s').value):
+            self._resends += 1
+            self.get_logger().warning(f'no command for step {self.k}: publishing it again')
+            self._lockstep_publish(resend=True)
+
+    def _lockstep_publish(self, resend: bool = False) -> None:
+        stamp = self.k * self.period_ns
+        if not resend:
+            self._measured = self.sensors.measure(self.plant.state)
+        self._publish_clock(stamp)
+        self._publish_sample(stamp, self._measured)
+        self._sent_wall = time.monotonic()
+
+    def _on_command(self, msg: ActuatorCommand) -> None:
+        if self.lockstep:
+            self._lockstep_command(msg)
+        else:
+            self._cmd = msg
+            arrival = self.get_clock().now().nanoseconds
+            self._cmd_arrival_ns = arrival
+            self._latency_ns.append(arrival - stamp_ns(msg.header.stamp))
+
+    def _lockstep_command(self, msg: ActuatorCommand) -> None:
+        if not self._started or self.finished or stamp_ns(msg.header.stamp) != \
+                self.k * self.period_ns:
+            return
+        torque, brake = self._safe(msg)
+        k = self.k
+        self.plant.advance(self.period_s, torque, brake, float(self.setup.load[k]),
+                           float(self.setup.load[k + 1]))
+        self.applied = torque
+        self.k += 1
+        if self.k >= self.setup.steps or diverged(self.plant.state):
+            self._publish_clock(self.k * self.period_ns)
+            self.get_logger().info(f'finished after {self.k} steps ({self._resends} resends)')
+            self.finished = True
+            return
+        self._lockstep_publish()
+
+    @staticmethod
+    def _safe(msg: ActuatorCommand | None) -> tuple[float, bool]:
+        """The command to apply: zero torque and brake released for none or a bad one."""
+        if msg is None or not math.isfinite(msg.motor_torque):
+            return 0.0, False
+        return float(msg.motor_torque), bool(msg.brake_engage)
+
+    # -- real time ----------------------------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        if self.finished:
+            return
+        wall = time.monotonic_ns()
+        self._tick_wall.append(wall)
+        now = self.get_clock().now().nanoseconds
+        if self.k > 0:
+            cmd = self._cmd if now - self._cmd_arrival_ns <= self.command_timeout_ns else None
+            torque, brake = self._safe(cmd)
+            k = self.k - 1
+            self.plant.advance(self.period_s, torque, brake, float(self.setup.load[k]),
+                               float(self.setup.load[k + 1]))
+            self.applied = torque
+            if self.k >= self.setup.steps or diverged(self.plant.state):
+                self.finished = True
+                return
+        measured = self.sensors.measure(self.plant.state)
+        self._publish_sample(now, measured)
+        self.k += 1
+
+    def close(self) -> None:
+        path = str(self.get_parameter('stats_path').value)
+        if self.lockstep or not path:
+            return
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(timing_stats(self._tick_wall, self._latency_ns,
+                                                      self.period_ns), indent=2))
+
+
+def timing_stats(tick_wall_ns: list[int], latency_ns: list[int], period: int) -> dict:
+    """Achieved rate, period jitter (deviation of the tick interval from T), missed periods
+    (intervals above 1.5 T) and latency percentiles."""
+    ticks = np.asarray(tick_wall_ns, dtype=np.int64)
+    out: dict[str, Any] = {'ticks': int(ticks.size), 'period_s': period * 1e-9}
+    if ticks.size > 2:
+        dt = np.diff(ticks).astype(float)
+        jitter = np.abs(dt - period) * 1e-3  # us
+        out.update({
+            'rate_hz': float((ticks.size - 1) / ((ticks[-1] - ticks[0]) * 1e-9)),
+            'jitter_us': {'p50': float(np.percentile(jitter, 50)),
+                          'p99': float(np.percentile(jitter, 99)), 'max': float(jitter.max())},
+            'missed_periods': int(np.sum(dt > 1.5 * period)),
+            'missed_total': int(np.sum(np.maximum(np.round(dt / period) - 1, 0))),
+        })
+    lat = np.asarray(latency_ns, dtype=float) * 1e-3
+    if lat.size:
+        out['latency_us'] = {'p50': float(np.percentile(lat, 50)),
+                             'p99': float(np.percentile(lat, 99)), 'max': float(lat.max()),
+                             'n': int(lat.size)}
+    return out
+
+
+def main(args: list[str] | None = None) -> int:
+    return main_for(SimPlantNode, NODE_NAME, __doc__, args)
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())
