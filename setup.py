@@ -17,6 +17,13 @@ PACKAGE = 'csea_ros'
 EXECUTABLES = {
     'csea-sim': 'csea_ros.cli.sim:main',
     'fit_gait': 'csea_ros.cli.fit_gait:main',
+    'gait_phase': 'csea_ros.nodes.gait_phase_node:main',
+    'reference': 'csea_ros.nodes.reference_node:main',
+    'impedance_controller': 'csea_ros.nodes.impedance_controller_node:main',
+    'sim_plant': 'csea_ros.nodes.sim_plant_node:main',
+    'recorder': 'csea_ros.recording.recorder_node:main',
+    'run': 'csea_ros.cli.run:main',
+    'csea-run': 'csea_ros.cli.run:main',
 }
 
 
