@@ -192,6 +192,15 @@ class LoadParams:
     mass_moment_kg_m: float = 0.0  # m_p l_p,cg (Eq 7.1: 1.2806 for the CSEA)
     damping_nm_s_per_rad: float = 0.0  # d_p (0.0073)
     gravity_m_per_s2: float = 9.81
+    # Identification set-ups of section 7.3 (pendulum only; defaults: the normal bench).
+    # ``detached``: the series spring is removed, the pendulum swings on its own (free
+    # oscillation, Eq 7.2) and the actuator turns without load (friction ramp, Eq 7.3).  Until
+    # ``fixture_release_s`` a fixture with a load cell clamps the pendulum to the actuator output
+    # (a stiff, damped coupling; its torque is the reaction torque tau_r of Eq 7.1).
+    detached: bool = False
+    fixture_stiffness_nm_per_rad: float = 0.0
+    fixture_damping_nm_s_per_rad: float = 0.0
+    fixture_release_s: float = 0.0
 
     def validate(self, prefix: str = 'load') -> None:
         if self.kind not in ('gait', 'pendulum'):
@@ -199,6 +208,11 @@ class LoadParams:
         _non_negative(f'{prefix}.mass_moment_kg_m', self.mass_moment_kg_m)
         _non_negative(f'{prefix}.damping_nm_s_per_rad', self.damping_nm_s_per_rad)
         _positive(f'{prefix}.gravity_m_per_s2', self.gravity_m_per_s2)
+        for name in ('fixture_stiffness_nm_per_rad', 'fixture_damping_nm_s_per_rad',
+                     'fixture_release_s'):
+            _non_negative(f'{prefix}.{name}', getattr(self, name))
+        if self.detached and self.kind != 'pendulum':
+            raise ParameterError(f'{prefix}.detached: only a pendulum load can be detached')
         if self.kind == 'pendulum':
             _positive(f'{prefix}.inertia_kg_m2', self.inertia_kg_m2)
         else:
@@ -369,6 +383,11 @@ def _convert(key: str, tp: Any, value: Any) -> Any:
         if value not in typing.get_args(tp):
             raise ParameterError(f'{key}: expected one of {typing.get_args(tp)}, got {value!r}')
         return value
+    if origin is tuple:  # tuple[float, ...] from a YAML list
+        if not isinstance(value, (list, tuple)):
+            raise ParameterError(f'{key}: expected a list, got {value!r}')
+        item = typing.get_args(tp)[0]
+        return tuple(_convert(f'{key}[{i}]', item, v) for i, v in enumerate(value))
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         if value is None:

@@ -66,7 +66,28 @@ class Plant:
         self.load_inertia = ld.inertia_kg_m2
         self.load_damping = ld.damping_nm_s_per_rad
         self.gravity_gain = ld.gravity_torque_gain_nm
+        # Section 7.3 set-ups: spring removed; a fixture clamps the pendulum until its release.
+        self.detached = self.pendulum and ld.detached
+        self.fixture = (ld.fixture_stiffness_nm_per_rad, ld.fixture_damping_nm_s_per_rad,
+                        ld.fixture_release_s)
         self.state = PlantState()
+
+    def coupling(self, t_s: float) -> tuple[float, float]:
+        """(stiffness, damping) between actuator and pendulum at t: the series spring k_s, or
+        for a detached pendulum the fixture before its release and nothing after."""
+        if not self.detached:
+            return self.stiffness, 0.0
+        k, d, release = self.fixture
+        return (k, d) if t_s < release else (0.0, 0.0)
+
+    def coupling_torque(self) -> float:
+        """Torque the coupling exerts on the leg now (spring, or fixture load cell, Eq 7.1)."""
+        s = self.state
+        k, d = self.coupling(s.t_s)
+        torque = k * (s.actuator_angle - s.knee_angle)
+        if d:
+            torque += d * (s.actuator_velocity - s.knee_velocity)
+        return torque
 
     # -- set-up -----------------------------------------------------------------------------
     def reset(self, actuator_angle: float, actuator_velocity: float, knee_angle: float,
@@ -77,8 +98,8 @@ class Plant:
         s.load_torque = load_torque
         if not self.pendulum:
             s.knee_angle = actuator_angle - load_torque / self.stiffness
-        s.spring_torque = self.stiffness * (s.actuator_angle - s.knee_angle)
         self.state = s
+        s.spring_torque = self.coupling_torque()
 
     # -- dynamics ---------------------------------------------------------------------------
     def _resistance(self, v: float, net: float, brake: float) -> float:
@@ -117,7 +138,8 @@ class Plant:
         if not self.pendulum:
             s.knee_angle = s.actuator_angle - load_end / k_s
             s.knee_velocity = s.actuator_velocity - (load_end - load_start) / period_s / k_s
-        s.spring_torque = k_s * (s.actuator_angle - s.knee_angle)
+        s.spring_torque = (k_s * (s.actuator_angle - s.knee_angle) if not self.detached
+                           else self.coupling_torque())
 
     def _brake(self, h: float, engage: bool) -> None:
         """First-order activation of Eq 5.1 (release instantaneous unless a time constant)."""
@@ -161,11 +183,12 @@ class Plant:
                           capacity: float) -> None:
         s = self.state
         static = capacity + self.static_friction
-        k_s = self.stiffness
+        k_s, d_c = self.coupling(s.t_s)  # (k_s, 0) unless detached (section 7.3)
         ia, ip = self.inertia, self.load_inertia
         dp, gg = self.load_damping, self.gravity_gain
         loadm = 0.5 * (load0 + load1)
-        if s.locked and abs(tau_a - k_s * (s.actuator_angle - s.knee_angle)) > static:
+        if s.locked and abs(tau_a - k_s * (s.actuator_angle - s.knee_angle)
+                            + d_c * s.knee_velocity) > static:
             s.locked = False
         locked = s.locked
         xa = s.actuator_angle
@@ -173,6 +196,8 @@ class Plant:
         def deriv(ta: float, va: float, tp: float, vp: float,
                   load: float) -> tuple[float, float, float, float]:
             spring = k_s * (ta - tp)
+            if d_c:
+                spring += d_c * (va - vp)
             ap = (spring - dp * vp - gg * math.sin(tp) - load) / ip
             if locked:
                 return 0.0, 0.0, vp, ap
@@ -193,7 +218,8 @@ class Plant:
         s.knee_angle = tp0 + w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
         s.knee_velocity = vp0 + w * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
         if not locked and static > 0.0 and ((va0 > 0.0 >= va1) or (va0 < 0.0 <= va1)) \
-                and abs(tau_a - k_s * (s.actuator_angle - s.knee_angle)) <= static:
+                and abs(tau_a - k_s * (s.actuator_angle - s.knee_angle)
+                        + d_c * s.knee_velocity) <= static:
             va1 = 0.0
             s.locked = True
         s.actuator_velocity = 0.0 if locked else va1

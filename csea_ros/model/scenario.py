@@ -17,6 +17,7 @@ from typing import Any, Literal
 import yaml
 
 from ..paths import config_dir
+from .experiments import StaircaseTrajectory, VelocityRampTrajectory, staircase_levels
 from .gait import GaitModel, load_gait_model
 from .params import (
     ParameterError,
@@ -39,7 +40,7 @@ from .reference import (
 
 @dataclass(frozen=True)
 class ReferenceSpec:
-    trajectory: Literal['gait', 'sine', 'hold'] = 'gait'
+    trajectory: Literal['gait', 'sine', 'hold', 'staircase', 'velocity_ramp'] = 'gait'
     torque: Literal['gait', 'pendulum', 'zero'] = 'gait'
     cycle_period_s: float = 1.3  # t_gc (Table 6.2)
     subject_mass_kg: float = 75.0  # m_h (Table 6.2)
@@ -50,8 +51,27 @@ class ReferenceSpec:
     # Section 4.3's adjusted trajectories: theta_a,d held during stance up to this fraction of
     # the cycle (null: plain Eq 6.24 reference).  Gait trajectory with gait torque only.
     stance_lock_fraction: float | None = None
+    # Identification experiments of section 7.3 (csea_ros.model.experiments).  Staircase: the
+    # explicit ``levels_rad``, or 0 -> +peak -> -peak -> 0 in ``staircase_step_rad`` increments.
+    levels_rad: tuple[float, ...] = ()
+    staircase_peak_rad: float = 0.5235987755982988  # 30 deg (Eq 7.6 experiment)
+    staircase_step_rad: float = 0.017453292519943295  # 1 deg
+    hold_s: float = 4.0
+    transition_s: float = 0.5
+    ramp_peak_velocity_rad_per_s: float = 2.1  # friction experiment: 0 -> 2.1 -> -2.1 -> 0
+    ramp_duration_s: float = 960.0
 
     def validate(self) -> None:
+        if self.trajectory == 'staircase':
+            try:
+                self.staircase()
+            except ValueError as exc:
+                raise ParameterError(f'reference: {exc}') from None
+        if self.trajectory == 'velocity_ramp':
+            try:
+                VelocityRampTrajectory(self.ramp_peak_velocity_rad_per_s, self.ramp_duration_s)
+            except ValueError as exc:
+                raise ParameterError(f'reference: {exc}') from None
         if self.stance_lock_fraction is not None:
             if not 0.0 < self.stance_lock_fraction < 1.0:
                 raise ParameterError('reference.stance_lock_fraction: must lie in (0, 1)')
@@ -73,6 +93,12 @@ class ReferenceSpec:
             raise ParameterError('reference.hold_angle_rad: must be finite and |.| <= 1.2 rad')
         if self.max_angle_rad is not None and not (0.0 < self.max_angle_rad <= 1.2):
             raise ParameterError('reference.max_angle_rad: must lie in (0, 1.2] rad')
+
+    def staircase(self) -> StaircaseTrajectory:
+        """The staircase of section 7.3 this spec describes."""
+        levels = self.levels_rad or staircase_levels(self.staircase_peak_rad,
+                                                     self.staircase_step_rad)
+        return StaircaseTrajectory(tuple(levels), self.hold_s, self.transition_s)
 
 
 @dataclass(frozen=True)
@@ -172,6 +198,10 @@ class Scenario:
             traj = GaitTrajectory(gait, r.cycle_period_s, r.max_angle_rad)
         elif r.trajectory == 'sine':
             traj = SineTrajectory(r.amplitude_rad, r.frequency_hz)
+        elif r.trajectory == 'staircase':
+            traj = r.staircase()
+        elif r.trajectory == 'velocity_ramp':
+            traj = VelocityRampTrajectory(r.ramp_peak_velocity_rad_per_s, r.ramp_duration_s)
         else:
             traj = HoldTrajectory(r.hold_angle_rad)
         if r.torque == 'gait':
