@@ -93,13 +93,21 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     shared = scenario_to_values(scenario)
     shared['use_sim_time'] = lockstep
     shared['lockstep'] = lockstep
-    # Start only when everything that must see step 0 is subscribed / publishing.
-    wait_for = ['sub:joint_states:3', 'sub:ground_contact:3', 'sub:reference:2',
-                'pub:reference:1', 'pub:gait_phase:1', 'pub:controller_state:1',
-                'sub:actuator_command:2', 'sub:controller_state:1', 'sub:gait_phase:1',
-                'sub:imu:1']
+    # Start only when every endpoint that must see step 0 is matched (see common.ReadyMarker).
+    wait_for = ['pub:joint_states:3', 'pub:ground_contact:3', 'pub:imu:1',
+                'sub:actuator_command:1', 'node:reference', 'node:impedance_controller',
+                'node:gait_phase']
     if 'sim/ground_truth' in topics:
-        wait_for.append('sub:sim/ground_truth:1')
+        wait_for.append('pub:sim/ground_truth:1')
+    if lockstep:
+        wait_for.append('pub:/clock:2')  # reference + recorder (plus the TimeSources)
+    ready = {
+        'reference': ['pub:reference:2', 'sub:/clock:1' if lockstep else 'sub:joint_states:1'],
+        'impedance_controller': ['pub:actuator_command:2', 'pub:controller_state:1',
+                                 'sub:joint_states:1', 'sub:reference:1',
+                                 'sub:ground_contact:1'],
+        'gait_phase': ['pub:gait_phase:1', 'sub:joint_states:1', 'sub:ground_contact:1'],
+    }
     plant = {'clock_mode': mode, 'use_sim_time': False, 'wait_for': wait_for,
              'stats_path': str(stats_path or '')}
     meta = {'scenario': scenario.name, 'seed': scenario.seed, 'mode': mode,
@@ -110,6 +118,8 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
                 'overwrite': True, 'discovery_timeout_s': 3.0}
     return {'/**': {'ros__parameters': nest(shared)},
             '/sim_plant': {'ros__parameters': nest(plant)},
+            **{f'/{name}': {'ros__parameters': {'ready_when': cond}}
+               for name, cond in ready.items()},
             '/recorder': {'ros__parameters': recorder}}
 
 

@@ -461,3 +461,70 @@ def make_executor() -> Any:
     except ImportError:
         from rclpy.executors import SingleThreadedExecutor
         return SingleThreadedExecutor()
+
+
+# -- start-up handshake ------------------------------------------------------------------------
+
+READY_PREFIX = '_ready/'
+
+
+class ReadyMarker:
+    """Start-up handshake of a lockstep graph without a launch system.
+
+    ``ready_when`` entries ``pub:TOPIC:N`` (this node's publisher on TOPIC is matched with at
+    least N subscriptions) and ``sub:TOPIC:N`` (this node's subscription is matched with at least
+    N publishers) are checked every 50 ms; once all hold, the node creates a subscription on the
+    hidden topic ``_ready/<node name>``, which ``sim_plant`` waits for (``node:NAME`` in its
+    ``wait_for``).  Matching is what the endpoints themselves report, not the graph cache, so
+    step 0 is not published before every publisher of the graph reaches the recorder.
+    """
+
+    def __init__(self, node: Any, publishers: Mapping[str, Any],
+                 subscriptions: Mapping[str, Any]) -> None:
+        from rclpy.clock import Clock, ClockType
+        node.declare_parameter('ready_when', [''], ParameterDescriptor(
+            description='start-up handshake: pub:TOPIC:N / sub:TOPIC:N matched endpoints',
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True))
+        self.node = node
+        self.publishers = publishers
+        self.subscriptions = subscriptions
+        self.conditions = parse_conditions(list(node.get_parameter('ready_when').value or []),
+                                           ('pub', 'sub'))
+        for kind, topic, _n in self.conditions:
+            table = publishers if kind == 'pub' else subscriptions
+            if topic not in table:
+                raise ParameterError(f'ready_when: this node has no {kind} on {topic!r}')
+        self.marker = None
+        self.timer = node.create_timer(0.05, self._check,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def holds(self) -> bool:
+        for kind, topic, n in self.conditions:
+            if kind == 'pub' and self.publishers[topic].get_subscription_count() < n:
+                return False
+            if kind == 'sub' and self.subscriptions[topic].get_publisher_count() < n:
+                return False
+        return True
+
+    def _check(self) -> None:
+        if self.marker is None and self.holds():
+            from std_msgs.msg import Empty
+            self.marker = self.node.create_subscription(
+                Empty, READY_PREFIX + self.node.get_name(), lambda _m: None, 1)
+            self.timer.cancel()
+
+
+def parse_conditions(items: list[str], kinds: tuple[str, ...]) -> list[tuple[str, str, int]]:
+    """``KIND:TOPIC:N`` strings -> (kind, topic, n); empty strings are ignored."""
+    out = []
+    for item in items:
+        if not item:
+            continue
+        parts = item.split(':')
+        if len(parts) == 2 and 'node' in kinds and parts[0] == 'node':
+            out.append(('node', parts[1], 1))
+            continue
+        if len(parts) != 3 or parts[0] not in kinds or not parts[2].isdigit():
+            raise ParameterError(f'expected {"/".join(kinds)}:TOPIC:N, got {item!r}')
+        out.append((parts[0], parts[1], int(parts[2])))
+    return out

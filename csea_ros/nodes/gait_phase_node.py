@@ -30,6 +30,7 @@ from sensor_msgs.msg import JointState
 from ..model.gait_phase import GaitPhaseDetector, GaitPhaseParams
 from .common import (
     ModelParameters,
+    ReadyMarker,
     StampMatcher,
     dataclass_specs,
     latest_only,
@@ -58,8 +59,11 @@ class GaitPhaseNode(Node):
         self.contact: GroundContact | None = None
         qos = reliable(100) if self.lockstep else latest_only()
         self.pub = self.create_publisher(GaitPhase, 'gait_phase', reliable(100))
-        self.create_subscription(JointState, 'joint_states', self._on_state, qos)
-        self.create_subscription(GroundContact, 'ground_contact', self._on_contact, qos)
+        subs = {'joint_states': self.create_subscription(JointState, 'joint_states',
+                                                         self._on_state, qos),
+                'ground_contact': self.create_subscription(GroundContact, 'ground_contact',
+                                                           self._on_contact, qos)}
+        self.ready = ReadyMarker(self, {'gait_phase': self.pub}, subs)
         self.last_ns = -1
 
     def _build(self, values: dict[str, Any]) -> GaitPhaseParams:

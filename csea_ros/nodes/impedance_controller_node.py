@@ -61,6 +61,7 @@ from ..model.latency import advance_reference, is_stale, reference_is_finite, sa
 from ..model.params import ParameterError, SystemParams, system_from_mapping
 from .common import (
     ModelParameters,
+    ReadyMarker,
     StampMatcher,
     latest_only,
     main_for,
@@ -125,9 +126,15 @@ class ImpedanceControllerNode(Node):
         qos_in = reliable(100) if self.lockstep else latest_only()
         self.pub_cmd = self.create_publisher(ActuatorCommand, 'actuator_command', reliable(100))
         self.pub_state = self.create_publisher(ControllerState, 'controller_state', reliable(100))
-        self.create_subscription(JointState, 'joint_states', self._on_state, qos_in)
-        self.create_subscription(KneeReference, 'reference', self._on_reference, qos_in)
-        self.create_subscription(GroundContact, 'ground_contact', self._on_contact, qos_in)
+        subs = {
+            'joint_states': self.create_subscription(JointState, 'joint_states', self._on_state,
+                                                     qos_in),
+            'reference': self.create_subscription(KneeReference, 'reference', self._on_reference,
+                                                  qos_in),
+            'ground_contact': self.create_subscription(GroundContact, 'ground_contact',
+                                                       self._on_contact, qos_in)}
+        self.ready = ReadyMarker(self, {'actuator_command': self.pub_cmd,
+                                        'controller_state': self.pub_state}, subs)
         self.create_subscription(Bool, 'estop', self._on_estop, reliable(10))
         self.watchdog = None
         if not self.lockstep:

@@ -47,6 +47,7 @@ from ..model.scenario import Scenario
 from ..model.simulation import ground_contact_signal
 from .common import (
     ModelParameters,
+    ReadyMarker,
     latest_only,
     main_for,
     period_ns,
@@ -88,6 +89,8 @@ class ReferenceNode(Node):
                                                 latest_only())
             self.timer = self.create_timer(self.period_s, self._on_timer,
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.ready = ReadyMarker(self, {'reference': self.pub},
+                                 {'/clock' if self.lockstep else 'joint_states': self.sub})
         self.get_logger().info(f'reference {self.scenario.reference.trajectory} / '
                                f'{self.scenario.reference.torque}, '
                                f'{"lockstep" if self.lockstep else "real time"}')

@@ -12,12 +12,12 @@ Clock modes (``clock_mode``, read-only):
 * ``lockstep``: the plant owns the time.  For step k it publishes ``/clock`` = k T, then the
   sample k (``ground_contact``, ``joint_states``, ``imu``, ``sim/ground_truth``, all stamped k T),
   and advances one control period only when the ``actuator_command`` stamped k T has arrived.
-  Deterministic: same parameters and seed, same messages.  Before step 0 it waits until the graph
-  shows the subscribers/publishers listed in ``wait_for`` (``sub:TOPIC:N`` / ``pub:TOPIC:N``)
-  plus ``start_settle_s``; a step whose command does not come within ``resend_after_s`` (wall
-  time) is published again (a start-up race; the controller answers a repeated sample with the
-  command it already computed).  After the last step it publishes ``/clock`` = duration and
-  exits 0 (after ``linger_s``).
+  Deterministic: same parameters and seed, same messages.  Before step 0 it waits until every
+  condition of ``wait_for`` holds (its own endpoints' matched counts and the other nodes' ready
+  markers, :class:`~csea_ros.nodes.common.ReadyMarker`) plus ``start_settle_s``; a step whose
+  command does not come within ``resend_after_s`` (wall time) is published again (a lost
+  sample; the controller answers a repeated sample with the command it already computed).
+  After the last step it publishes ``/clock`` = duration and exits 0 (after ``linger_s``).
 * ``realtime``: a wall-clock timer at the control rate (stand-in for hardware).  Each tick
   advances one period with the newest command; a command older than ``command_timeout_s``
   (or none) is replaced by the safe state: zero torque, brake released (the specimen's brake is
@@ -64,8 +64,10 @@ from ..model.params import ParameterError
 from ..model.plant_io import axis_angle_quaternion, measured_efforts
 from ..model.simulation import RunSetup, diverged, prepare_run
 from .common import (
+    READY_PREFIX,
     ModelParameters,
     main_for,
+    parse_conditions,
     period_ns,
     reference_specs,
     reliable,
@@ -94,7 +96,9 @@ class SimPlantNode(Node):
         self.declare_parameter('clock_mode', 'lockstep', _desc(
             'lockstep (publishes /clock, waits for each command) or realtime (wall timer)', s))
         self.declare_parameter('wait_for', [''], _desc(
-            'lockstep start condition: sub:TOPIC:N / pub:TOPIC:N entries',
+            'lockstep start condition: pub:TOPIC:N (own publisher matched with N '
+            'subscriptions), sub:TOPIC:N (own subscription matched with N publishers), '
+            'node:NAME (NAME has signalled ready, see common.ReadyMarker)',
             ParameterType.PARAMETER_STRING_ARRAY))
         self.declare_parameter('start_settle_s', 0.3, _desc('wait after wait_for holds (s)', d))
         self.declare_parameter('start_timeout_s', 30.0, _desc('give up waiting to start (s)', d))
@@ -119,7 +123,8 @@ class SimPlantNode(Node):
                 raise ParameterError(f'{name}: must be a finite number >= 0, got {v!r}')
         self.linger_s = float(self.get_parameter('linger_s').value)
         self.command_timeout_ns = int(float(self.get_parameter('command_timeout_s').value) * 1e9)
-        self.wait_for = self._parse_wait_for(list(self.get_parameter('wait_for').value or []))
+        self.wait_for = parse_conditions(list(self.get_parameter('wait_for').value or []),
+                                         ('pub', 'sub', 'node'))
 
         specs = system_specs() + reference_specs() + run_specs()
         self.params = ModelParameters(self, specs, lambda _n: True, self._build)
@@ -167,19 +172,6 @@ class SimPlantNode(Node):
             f'{mode}: scenario {sc.name}, {self.setup.steps} steps of {self.period_s * 1e3:g} ms')
 
     # -- configuration ------------------------------------------------------------------------
-    @staticmethod
-    def _parse_wait_for(items: list[str]) -> list[tuple[str, str, int]]:
-        out = []
-        for item in items:
-            if not item:
-                continue
-            parts = item.rsplit(':', 2)
-            if len(parts) != 3 or parts[0] not in ('sub', 'pub') or not parts[2].isdigit():
-                raise ParameterError(f'wait_for: expected sub:TOPIC:N or pub:TOPIC:N, got '
-                                     f'{item!r}')
-            out.append((parts[0], parts[1], int(parts[2])))
-        return out
-
     def _build(self, values: dict[str, Any]) -> RunSetup:
         return prepare_run(scenario_from_values(values, self.params_specs(values)))
 
@@ -230,12 +222,24 @@ class SimPlantNode(Node):
 
     # -- lockstep -----------------------------------------------------------------------------
     def _graph_ready(self) -> bool:
+        pubs = {'joint_states': self.pub_js, 'imu': self.pub_imu,
+                'ground_contact': self.pub_contact, 'sim/ground_truth': self.pub_truth,
+                '/clock': self.pub_clock}
         for kind, topic, n in self.wait_for:
-            name = self.resolve_topic_name(topic)
-            count = self.count_subscribers(name) if kind == 'sub' else self.count_publishers(name)
+            if kind == 'node':
+                count = self.count_subscribers(self.resolve_topic_name(READY_PREFIX + topic))
+            elif kind == 'pub':
+                pub = pubs.get(topic)
+                if pub is None:
+                    raise ParameterError(f'wait_for: sim_plant does not publish {topic!r}')
+                count = pub.get_subscription_count()
+            else:
+                if topic != 'actuator_command':
+                    raise ParameterError(f'wait_for: sim_plant does not subscribe {topic!r}')
+                count = self.sub_cmd.get_publisher_count()
             if count < n:
                 return False
-        return self.count_publishers(self.resolve_topic_name('actuator_command')) >= 1
+        return self.sub_cmd.get_publisher_count() >= 1
 
     def _lockstep_watch(self) -> None:
         now = time.monotonic()

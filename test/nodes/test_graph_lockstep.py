@@ -1,0 +1,127 @@
+"""The lockstep graph (every node its own process, DDS on loopback) reproduces the in-process
+closed loop, deterministically, and its MCAP is readable by rosbags and mcap_ros2.
+
+Tolerance: none.  In lockstep the controller steps on the joint state, contact and reference of
+the same stamp k T, so the reference's age is exactly 0 and age compensation returns the sample
+unchanged; every number crosses DDS as an IEEE float64 (CDR copies the 8 bytes); the nodes build
+their objects with the same ``prepare_run`` as ``simulate``; the reference is evaluated at the
+same float k T (scalar evaluation is bit-identical to the vectorised one).  So every column and
+the summary must be bit-identical (``np.array_equal``), not merely close.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers_nodes import domain_id, node_env
+
+from csea_ros.cli.run import RECORD_TOPICS, analyse
+from csea_ros.model.scenario import load_scenario
+from csea_ros.model.simulation import simulate, summarise
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+SETS = ['cycles=3']
+
+
+def _run(out: Path) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'thesis_sim',
+           *[a for s in SETS for a in ('--set', s)], '--seed', '0', '--out', str(out),
+           '--timeout', '60']
+    return subprocess.run(cmd, env=node_env(domain_id()), capture_output=True, text=True,
+                          timeout=90)
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    out = []
+    for i in range(2):
+        d = tmp_path_factory.mktemp(f'lockstep{i}')
+        r = _run(d)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert f'summary: {d / "summary.json"}' in r.stdout
+        out.append(d)
+    return out
+
+
+@pytest.fixture(scope='module')
+def scenario():
+    return load_scenario('thesis_sim', [('cycles', 3)], seed=0)
+
+
+def test_graph_equals_in_process_simulation(runs: list[Path], scenario) -> None:
+    log = simulate(scenario)
+    summary, glog, _run = analyse(runs[0] / 'run.mcap', scenario)
+    assert len(glog) == len(log) == 3900
+    for col, ref in log.columns.items():
+        assert np.array_equal(glog.columns[col], ref, equal_nan=True), col
+    expected = summarise(log)
+    assert summary == expected
+    written = json.loads((runs[0] / 'summary.json').read_text())
+    for key in expected:  # same JSON keys and figures as csea-sim
+        assert written[key] == json.loads(json.dumps(expected[key])), key
+    assert (runs[0] / 'plot.png').stat().st_size > 10_000
+
+
+def _payloads(path: Path) -> dict[str, list[bytes]]:
+    from mcap.reader import make_reader
+    out: dict[str, list[bytes]] = {}
+    with open(path, 'rb') as fh:
+        for _schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append(bytes(message.data))
+    return out
+
+
+def test_two_lockstep_runs_have_identical_messages(runs: list[Path]) -> None:
+    """Raw CDR of every message, per topic in order; only the log/publish times (the
+    recorder's receive time) and the metadata's wall-clock start differ."""
+    a, b = _payloads(runs[0] / 'run.mcap'), _payloads(runs[1] / 'run.mcap')
+    assert a.keys() == b.keys()
+    for topic in a:
+        assert len(a[topic]) == len(b[topic]), topic
+        assert a[topic] == b[topic], topic
+
+
+def test_mcap_readable_by_rosbags_and_mcap_ros2(runs: list[Path]) -> None:
+    path = runs[0] / 'run.mcap'
+    steps = 3900
+    expected_counts = {'/' + t.lstrip('/'): steps for t in RECORD_TOPICS}
+    expected_counts['/clock'] = steps + 1  # the final tick: sim time reaches the duration
+    expected_counts['/reference'] = steps + 1  # one per tick
+    from rosbags.highlevel import AnyReader
+    with AnyReader([path]) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        assert topics == {'/' + k.lstrip('/'): v for k, v in RECORD_TOPICS.items()}
+        counts: dict[str, int] = {}
+        stamps = []
+        for conn, _t, raw in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.topic == '/joint_states':
+                msg = reader.deserialize(raw, conn.msgtype)
+                stamps.append(msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec)
+                assert list(msg.name) == ['knee', 'actuator']
+        assert counts == expected_counts
+        assert stamps == [k * 1_000_000 for k in range(steps)]  # one per control period
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(path, 'rb') as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        schemas = {s.name for s in summary.schemas.values()}
+        assert set(RECORD_TOPICS.values()) <= schemas
+        assert all(s.encoding == 'ros2msg' for s in summary.schemas.values())
+        n = 0
+        last_log = -1
+        for _s, channel, message, decoded in reader.iter_decoded_messages(
+                topics=['/actuator_command', '/clock']):
+            n += 1
+            if channel.topic == '/actuator_command':
+                assert decoded.mode in (1, 2)  # impedance or brake: no fault in a clean run
+            assert message.log_time >= 0
+            last_log = max(last_log, message.log_time)
+        assert n == 2 * steps + 1
+        # log times are sim time (recorder with use_sim_time): within the run's length
+        assert last_log <= steps * 1_000_000
