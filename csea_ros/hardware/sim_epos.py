@@ -25,7 +25,9 @@ the bus in tests"; the pattern of python-canopen's own ``test/test_local.py``). 
 - digital outputs 0x2078 (sub 1 state, sub 2 mask; polarity sub 3 is stored but ignored): the
   configured brake output energised = brake engaged (KEB COMBINORM, energised = locked);
 - fault injection: :meth:`SimEpos.inject_fault` (EMCY + FAULT, e.g. 0x2310 over-current),
-  :meth:`SimEpos.stop_heartbeat`, :attr:`SimEpos.refuse_enable`, :meth:`SimEpos.abort_sdo_on`,
+  :meth:`SimEpos.stop_heartbeat` / :meth:`SimEpos.resume_heartbeat`,
+  :attr:`SimEpos.persistent_fault` (fault reset refused while set),
+  :attr:`SimEpos.refuse_enable`, :meth:`SimEpos.abort_sdo_on`,
   :attr:`SimEpos.mute_tpdo` (stop answering SYNC).
 """
 
@@ -110,6 +112,9 @@ class SimEpos:
         self.refuse_enable: bool = False
         #: When True, SYNC is ignored (no TPDOs, no RPDO application, shaft frozen).
         self.mute_tpdo: bool = False
+        #: When set to an EMCY code, the cause of that fault persists: a fault reset (rising
+        #: edge of controlword bit 7) re-enters FAULT with the same EMCY instead of clearing it.
+        self.persistent_fault: int | None = None
         self._sdo_aborts: dict[tuple[int, int], int] = {}
         self._heartbeat_stopped = False
 
@@ -251,6 +256,14 @@ class SimEpos:
         if self.node is not None:
             self.node.nmt.stop_heartbeat()
 
+    def resume_heartbeat(self) -> None:
+        """Produce heartbeats again after :meth:`stop_heartbeat` (period from 0x1017)."""
+        self._heartbeat_stopped = False
+        if self.node is not None:
+            period_ms = int(self.node.sdo[eod.PRODUCER_HEARTBEAT].raw)
+            if period_ms > 0:
+                self.node.nmt.start_heartbeat(period_ms)
+
     def abort_sdo_on(self, index: int, subindex: int = 0, code: int = 0x06090030) -> None:
         """Answer every SDO read or write of ``index:subindex`` with abort ``code``."""
         self._sdo_aborts[(index, subindex)] = code
@@ -304,7 +317,9 @@ class SimEpos:
         state = self._state
         rising_reset = bool(cw & eod.CW_FAULT_RESET_BIT) and not previous & eod.CW_FAULT_RESET_BIT
         if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
-            if rising_reset:
+            if rising_reset and self.persistent_fault is not None:
+                self._enter_fault(self.persistent_fault)  # the cause is still there
+            elif rising_reset:
                 self._state = DriveState.SWITCH_ON_DISABLED
                 self._error_register = 0
                 self._send_emcy(0x0000, 0)
