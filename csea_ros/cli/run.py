@@ -174,6 +174,19 @@ def stop_children(children: list[Child], grace_s: float = 10.0) -> None:
         c.log.close()
 
 
+def wait_log(child: Child, text: str, deadline: float, children: list[Child]) -> None:
+    """Wait until ``text`` appears in the child's log (or raise if a child died)."""
+    while time.monotonic() < deadline:
+        for c in children:
+            if c.proc.poll() is not None:
+                raise RunError(f'{c.name} exited with status {c.proc.returncode} at start:\n'
+                               f'{c.tail()}', EXIT_INPUT)
+        if text in child.tail(50):
+            return
+        time.sleep(0.05)
+    raise RunError(f'{child.name} did not start in time:\n{child.tail()}', EXIT_TIMEOUT)
+
+
 def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
               extra_topics: list[str] | None = None, timeout_s: float | None = None,
               env: dict[str, str] | None = None, quiet: bool = False) -> dict[str, Any]:
@@ -207,8 +220,10 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         for name in NODES[1:]:
             children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
                                         out_dir, env))
-        # Last, so that the graph already shows the topics whose type it has to discover; the
-        # plant does not start before the recorder has subscribed.
+        # Last, once the plant's publishers exist, so that the graph already shows the topics
+        # whose type it has to discover; the plant does not start before the recorder has
+        # subscribed.
+        wait_log(plant, 'steps of', t0 + 30.0, children)
         recorder = start_child('recorder', 'csea_ros.recording.recorder_node', params_file,
                                out_dir, env)
         children.append(recorder)

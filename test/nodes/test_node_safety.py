@@ -1,0 +1,185 @@
+"""Parameters and safe state of the nodes, as real processes over DDS (loopback).
+
+Invalid values at start (range and model validation), a missing params file, invalid values via
+set_parameters at runtime (rejected with the model's reason, nothing changes), read-only
+parameters, an unknown recorder topic, a bad scenario: clear errors, and the controller outputs
+zero torque with a fault code (never a stale or missing input).
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+import rclpy  # noqa: E402
+from csea_msgs.msg import ActuatorCommand, ControllerState, GroundContact  # noqa: E402
+from helpers_nodes import REPO, domain_id, node_env, start_node, stop  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+pytestmark = pytest.mark.ros
+CTRL = 'csea_ros.nodes.impedance_controller_node'
+CTRL_PARAMS = str(REPO / 'config' / 'nodes' / 'impedance_controller.yaml')
+
+
+def _run_node(module: str, *ros_args: str, timeout: float = 20.0) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, '-m', module, '--ros-args', *ros_args]
+    return subprocess.run(cmd, env=node_env(domain_id()), capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.parametrize('module', ['csea_ros.nodes.impedance_controller_node',
+                                    'csea_ros.nodes.sim_plant_node',
+                                    'csea_ros.nodes.reference_node',
+                                    'csea_ros.nodes.gait_phase_node'])
+def test_missing_params_file(module: str) -> None:
+    r = _run_node(module, '--params-file', '/nonexistent/params.yaml')
+    assert r.returncode == 2
+    assert 'params file not found: /nonexistent/params.yaml' in r.stderr
+
+
+@pytest.mark.parametrize('override, message', [
+    ('params.actuator.stiffness_nm_per_rad:=-5.0', 'stiffness_nm_per_rad'),  # descriptor range
+    ('params.controller.fsm.stance_end_fraction:=0.9', 'must exceed stance_end_fraction'),
+    ('params.controller.fsm.trigger:=sometimes', 'trigger'),
+    ('fault_brake:=maybe', 'fault_brake'),
+])
+def test_invalid_parameter_at_start(override: str, message: str) -> None:
+    r = _run_node(CTRL, '--params-file', CTRL_PARAMS, '-p', override)
+    assert r.returncode == 2, r.stderr
+    assert 'invalid parameter' in r.stderr and message in r.stderr, r.stderr
+
+
+class _Client:
+    def __init__(self, domain: int) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('test_client', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.commands: list[ActuatorCommand] = []
+        self.states: list[ControllerState] = []
+        self.node.create_subscription(ActuatorCommand, 'actuator_command',
+                                      self.commands.append, 100)
+        self.node.create_subscription(ControllerState, 'controller_state',
+                                      self.states.append, 100)
+        self.pub_js = self.node.create_publisher(JointState, 'joint_states', 10)
+        self.pub_gc = self.node.create_publisher(GroundContact, 'ground_contact', 10)
+        self.set_cli = self.node.create_client(SetParameters,
+                                               '/impedance_controller/set_parameters')
+        self.get_cli = self.node.create_client(GetParameters,
+                                               '/impedance_controller/get_parameters')
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def call(self, client, request):
+        assert client.wait_for_service(timeout_sec=15.0)
+        fut = client.call_async(request)
+        end = time.monotonic() + 10.0
+        while not fut.done() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+        assert fut.done()
+        return fut.result()
+
+    def set(self, name: str, value: float | bool) -> tuple[bool, str]:
+        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+        req = SetParameters.Request(parameters=[Parameter(name=name, value=pv)])
+        res = self.call(self.set_cli, req).results[0]
+        return res.successful, res.reason
+
+    def get(self, name: str) -> float:
+        res = self.call(self.get_cli, GetParameters.Request(names=[name]))
+        return res.values[0].double_value
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture()
+def controller() -> Iterator[tuple[_Client, subprocess.Popen]]:
+    dom = domain_id()
+    proc = start_node(CTRL, dom, '--params-file', CTRL_PARAMS, '-p', 'lockstep:=false')
+    client = _Client(dom)
+    try:
+        yield client, proc
+    finally:
+        client.close()
+        rc, _out, err = stop(proc)
+        assert rc == 0, err  # SIGINT: clean shutdown
+
+
+def test_runtime_set_parameters_validated_and_safe_state(controller) -> None:
+    client, proc = controller
+    name = 'params.controller.swing_flexion.stiffness_nm_per_rad'
+    assert client.get(name) == 200.0
+    # model validation: the reason comes from csea_ros.model.params, nothing changes
+    ok, reason = client.set('params.controller.fsm.stance_end_fraction', 0.9)
+    assert not ok and 'must exceed stance_end_fraction' in reason
+    ok, reason = client.set(name, -1.0)  # descriptor range
+    assert not ok and reason
+    ok, reason = client.set('params.actuator.stiffness_nm_per_rad', 300.0)  # read-only
+    assert not ok and 'read-only' in reason.lower().replace('_', '-')
+    assert client.get(name) == 200.0
+    assert client.get('params.actuator.stiffness_nm_per_rad') == 296.0
+    ok, reason = client.set(name, 150.0)
+    assert ok, reason
+    assert client.get(name) == 150.0
+    # no joint state at all: the watchdog holds the safe state
+    client.spin(0.5)
+    assert client.commands, 'the controller must publish the safe command on its own'
+    assert all(c.motor_torque == 0.0 and c.mode == ActuatorCommand.MODE_FAULT
+               and not c.brake_engage for c in client.commands)
+    assert client.states[-1].fault_code == ControllerState.FAULT_STALE_STATE
+    # fresh joint state and contact but no reference: still zero torque, reference fault
+    client.commands.clear()
+    client.states.clear()
+    for _ in range(40):
+        now = client.node.get_clock().now().to_msg()
+        js = JointState(name=['knee', 'actuator'], position=[0.1, 0.2], velocity=[0.0, 0.0],
+                        effort=[0.0, 0.0])
+        js.header.stamp = now
+        gc = GroundContact(contact=False)
+        gc.header.stamp = now
+        client.pub_gc.publish(gc)
+        client.pub_js.publish(js)
+        client.spin(0.01)
+    client.spin(0.2)
+    assert client.commands and all(c.motor_torque == 0.0 for c in client.commands)
+    codes = {s.fault_code for s in client.states}
+    assert ControllerState.FAULT_STALE_REFERENCE in codes
+    assert proc.poll() is None
+
+
+def test_unknown_recorder_topic_and_bad_scenario(tmp_path: Path) -> None:
+    env = node_env(domain_id())
+    cmd = [sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'thesis_sim', '--set',
+           'cycles=1', '--record', 'no_such_topic', '--out', str(tmp_path / 'run'),
+           '--timeout', '40']
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=80)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert 'recorder exited with status 2' in r.stderr
+    assert 'no_such_topic' in r.stderr
+    # every child is gone (their command lines carry the run's params file)
+    ps = subprocess.run(['ps', '-eo', 'args'], capture_output=True, text=True).stdout
+    assert str(tmp_path / 'run') not in ps
+    r = subprocess.run([sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'thesis_sim',
+                        '--set', 'params.actuator.stiffness_nm_per_rad=-1', '--out',
+                        str(tmp_path / 'bad')], env=env, capture_output=True, text=True,
+                       timeout=30)
+    assert r.returncode == 2 and 'stiffness_nm_per_rad' in r.stderr
+    assert not (tmp_path / 'bad').exists()
