@@ -109,6 +109,7 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
         'gait_phase': ['pub:gait_phase:1', 'sub:joint_states:1', 'sub:ground_contact:1'],
     }
     plant = {'clock_mode': mode, 'use_sim_time': False, 'wait_for': wait_for,
+             'command_timeout_s': 0.02,
              'stats_path': str(stats_path or '')}
     meta = {'scenario': scenario.name, 'seed': scenario.seed, 'mode': mode,
             'duration_s': scenario.run_duration_s, 'document': scenario.document}
@@ -116,7 +117,11 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
                 'use_sim_time': lockstep, 'metadata_json': json.dumps(meta, sort_keys=True,
                                                                        default=str),
                 'overwrite': True, 'discovery_timeout_s': 3.0}
+    # Real time on a loaded machine: a late sample must not drop a stance load (brake held).
+    controller = {'fault_brake': 'release' if lockstep else 'hold'}
     return {'/**': {'ros__parameters': nest(shared)},
+            '/impedance_controller': {'ros__parameters': {'ready_when': ready.pop(
+                'impedance_controller'), **controller}},
             '/sim_plant': {'ros__parameters': nest(plant)},
             **{f'/{name}': {'ros__parameters': {'ready_when': cond}}
                for name, cond in ready.items()},
@@ -174,6 +179,25 @@ def stop_children(children: list[Child], grace_s: float = 10.0) -> None:
         c.log.close()
 
 
+_CLK_TCK = os.sysconf('SC_CLK_TCK') if hasattr(os, 'sysconf') else 100
+
+
+def sample_cpu(children: list[Child], into: dict[str, tuple[float, float]]) -> None:
+    """CPU seconds (user + system, from /proc/<pid>/stat) and age of each live child."""
+    try:
+        uptime = float(Path('/proc/uptime').read_text().split()[0])
+    except OSError:
+        return
+    for c in children:
+        try:
+            fields = Path(f'/proc/{c.proc.pid}/stat').read_text().rsplit(')', 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        cpu_s = (int(fields[11]) + int(fields[12])) / _CLK_TCK  # utime, stime
+        alive = uptime - int(fields[19]) / _CLK_TCK  # starttime
+        into[c.name] = (cpu_s, alive)
+
+
 def wait_log(child: Child, text: str, deadline: float, children: list[Child]) -> None:
     """Wait until ``text`` appears in the child's log (or raise if a child died)."""
     while time.monotonic() < deadline:
@@ -201,7 +225,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     if any(v == '' for v in topics.values()):
         known = {k: v for k, v in topics.items() if v}
         topics = {**known, **{k: '' for k, v in topics.items() if not v}}
-    stats = out_dir / 'plant_timing.json' if mode == 'realtime' else None
+    stats = out_dir / 'plant_timing.json'
     doc = graph_params(scenario, mode, mcap, topics, stats)
     if any(v == '' for v in topics.values()):
         del doc['/recorder']['ros__parameters']['types']
@@ -228,7 +252,9 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                                out_dir, env)
         children.append(recorder)
         deadline = t0 + timeout_s
+        cpu: dict[str, tuple[float, float]] = {}
         while plant.proc.poll() is None:
+            sample_cpu(children, cpu)
             for c in children[1:]:
                 if c.proc.poll() is not None:
                     raise RunError(f'{c.name} exited with status {c.proc.returncode} before the '
@@ -242,6 +268,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             raise RunError(f'sim_plant exited with status {plant.proc.returncode}:\n'
                            f'{plant.tail()}', EXIT_INPUT)
         time.sleep(0.3)  # the recorder drains what is in flight
+        sample_cpu(children, cpu)
         stop_children([c for c in children if c.name != 'recorder'])
         stop_children([recorder], grace_s=20.0)
         if recorder.proc.returncode != 0:
@@ -250,7 +277,10 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     finally:
         stop_children(children)  # no-op for stopped ones; kills whatever is left
     result: dict[str, Any] = {'mcap': mcap, 'params_file': params_file, 'wall_time_s': wall,
-                              'real_time_factor': duration / wall if wall > 0 else math.inf}
+                              'real_time_factor': duration / wall if wall > 0 else math.inf,
+                              'cpu': {n: {'cpu_s': c, 'alive_s': a,
+                                          'cpu_percent': 100.0 * c / a if a > 0 else None}
+                                      for n, (c, a) in cpu.items()}}
     if stats is not None and stats.is_file():
         result['plant_timing'] = json.loads(stats.read_text())
     return result
@@ -429,7 +459,7 @@ def main(argv: list[str] | None = None) -> int:
     summary['real_time_factor'] = result['real_time_factor']
     summary['graph'] = {'mode': args.mode, 'message_counts': run.message_counts,
                         'complete': run.complete,
-                        'plant_timing': result.get('plant_timing')}
+                        'plant_timing': result.get('plant_timing'), 'cpu': result.get('cpu')}
     from .sim import format_summary, write_plot
     print(format_summary(summary))
     print(f'  graph ({args.mode}): wall time {result["wall_time_s"]:.2f} s, real-time factor '

@@ -15,8 +15,10 @@ Timing (``lockstep``, read-only):
 * lockstep (true): one reference per ``/clock`` tick, evaluated at exactly k T (k from the clock
   in integer ns) and stamped k T: the sample the controller needs for step k, bit-identical to
   the in-process loop.
-* real time (false): a wall-clock timer at ``params.controller.rate_hz`` publishes the reference
-  for "now"; time 0 of the reference is the stamp of the first ``joint_states`` sample (the start
+* real time (false): a wall-clock timer at ``realtime_rate_hz`` (default 200 Hz; the
+  controller carries each sample forward by its derivatives, and ``max_reference_age_s``, 20 ms
+  by default, bounds how far) publishes the reference for "now"; time 0 of the reference is the
+  stamp of the first ``joint_states`` sample (the start
   of the plant), before that nothing is published.
 
 Runtime-settable (validated by the model; the trajectory is rebuilt, time keeps running):
@@ -37,7 +39,7 @@ from typing import Any
 
 import numpy as np
 from csea_msgs.msg import KneeReference
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -73,6 +75,12 @@ class ReferenceNode(Node):
         self.declare_parameter('lockstep', True, ParameterDescriptor(
             description='true: one sample per /clock tick at k T; false: wall-clock timer',
             type=ParameterType.PARAMETER_BOOL, read_only=True))
+        self.declare_parameter('realtime_rate_hz', 200.0, ParameterDescriptor(
+            description='real time: publishing rate (Hz); the controller carries each sample '
+            'forward by its derivatives, so this may be below the control rate',
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=10000.0,
+                                                     step=0.0)]))
         self.lockstep = bool(self.get_parameter('lockstep').value)
         self.specs = system_specs() + reference_specs()
         self.params = ModelParameters(self, self.specs, lambda n: n not in RUNTIME_SETTABLE,
@@ -87,7 +95,8 @@ class ReferenceNode(Node):
         else:
             self.sub = self.create_subscription(JointState, 'joint_states', self._on_state,
                                                 latest_only())
-            self.timer = self.create_timer(self.period_s, self._on_timer,
+            rate = float(self.get_parameter('realtime_rate_hz').value)
+            self.timer = self.create_timer(1.0 / rate, self._on_timer,
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.ready = ReadyMarker(self, {'reference': self.pub},
                                  {'/clock' if self.lockstep else 'joint_states': self.sub})

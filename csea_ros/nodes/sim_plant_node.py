@@ -18,12 +18,14 @@ Clock modes (``clock_mode``, read-only):
   command does not come within ``resend_after_s`` (wall time) is published again (a lost
   sample; the controller answers a repeated sample with the command it already computed).
   After the last step it publishes ``/clock`` = duration and exits 0 (after ``linger_s``).
-* ``realtime``: a wall-clock timer at the control rate (stand-in for hardware).  Each tick
+* ``realtime``: a wall-clock timer at the control rate (stand-in for hardware), started once
+  ``wait_for`` holds (like lockstep).  Each tick
   advances one period with the newest command; a command older than ``command_timeout_s``
   (or none) is replaced by the safe state: zero torque, brake released (the specimen's brake is
   energised = locked and releases on power loss, so this is what a dead controller gets).  Stamps
   are the node's clock.  Timing figures (period jitter, missed periods, sensor-to-command latency
-  = command arrival minus the stamp of the state it answers) are written to ``stats_path`` at exit.
+  = command arrival minus the stamp of the state it answers) are written to ``stats_path`` at exit
+  (lockstep: loop wall time and real-time factor).
 
 Topics (relative names; QoS reliable keep-last 100 in both modes: the recorder and lockstep need
 every sample, a real-time consumer subscribes best-effort keep-last-1 and gets the newest):
@@ -145,6 +147,8 @@ class SimPlantNode(Node):
         self._ready_since: float | None = None
         self._t_create = time.monotonic()
         self._resends = 0
+        self._loop_start = 0.0
+        self._loop_wall = 0.0
 
         qos = reliable(100)
         self.pub_js = self.create_publisher(JointState, 'joint_states', qos)
@@ -164,10 +168,8 @@ class SimPlantNode(Node):
         self._tick_wall: list[int] = []
         self._latency_ns: list[int] = []
         self._state_stamps: dict[int, int] = {}
-        if self.lockstep:
-            self.timer = self.create_timer(0.02, self._lockstep_watch, clock=steady)
-        else:
-            self.timer = self.create_timer(self.period_s, self._realtime_tick, clock=steady)
+        self._steady = steady
+        self.timer = self.create_timer(0.02, self._lockstep_watch, clock=steady)
         self.get_logger().info(
             f'{mode}: scenario {sc.name}, {self.setup.steps} steps of {self.period_s * 1e3:g} ms')
 
@@ -249,8 +251,14 @@ class SimPlantNode(Node):
                     self._ready_since = now
                 if now - self._ready_since >= float(self.get_parameter('start_settle_s').value):
                     self._started = True
-                    self.get_logger().info('graph ready: starting lockstep')
-                    self._lockstep_publish()
+                    self._loop_start = time.monotonic()
+                    self.get_logger().info('graph ready: starting')
+                    if self.lockstep:
+                        self._lockstep_publish()
+                    else:
+                        self.timer.cancel()
+                        self.timer = self.create_timer(self.period_s, self._realtime_tick,
+                                                       clock=self._steady)
             elif now - self._t_create > float(self.get_parameter('start_timeout_s').value):
                 self.get_logger().error(f'graph not ready after start_timeout_s: {self.wait_for}')
                 self.exit_status = 1
@@ -292,7 +300,9 @@ class SimPlantNode(Node):
         self.k += 1
         if self.k >= self.setup.steps or diverged(self.plant.state):
             self._publish_clock(self.k * self.period_ns)
-            self.get_logger().info(f'finished after {self.k} steps ({self._resends} resends)')
+            self._loop_wall = time.monotonic() - self._loop_start
+            self.get_logger().info(f'finished after {self.k} steps in {self._loop_wall:.2f} s '
+                                   f'({self._resends} resends)')
             self.finished = True
             return
         self._lockstep_publish()
@@ -319,6 +329,7 @@ class SimPlantNode(Node):
                                float(self.setup.load[k + 1]))
             self.applied = torque
             if self.k >= self.setup.steps or diverged(self.plant.state):
+                self._loop_wall = time.monotonic() - self._loop_start
                 self.finished = True
                 return
         measured = self.sensors.measure(self.plant.state)
@@ -327,11 +338,16 @@ class SimPlantNode(Node):
 
     def close(self) -> None:
         path = str(self.get_parameter('stats_path').value)
-        if self.lockstep or not path:
+        if not path:
             return
+        if self.lockstep:
+            sim = self.k * self.period_s
+            stats = {'steps': self.k, 'loop_wall_s': self._loop_wall, 'resends': self._resends,
+                     'real_time_factor': sim / self._loop_wall if self._loop_wall else None}
+        else:
+            stats = timing_stats(self._tick_wall, self._latency_ns, self.period_ns)
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(timing_stats(self._tick_wall, self._latency_ns,
-                                                      self.period_ns), indent=2))
+        Path(path).write_text(json.dumps(stats, indent=2))
 
 
 def timing_stats(tick_wall_ns: list[int], latency_ns: list[int], period: int) -> dict:

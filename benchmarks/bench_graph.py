@@ -1,0 +1,108 @@
+"""Benchmark of the ROS graph: every node and the recorder as separate processes.
+
+    .venv/bin/python benchmarks/bench_graph.py [--rt-cycles 4] [--lockstep-cycles 3]
+
+* real time at 1 kHz (``sim_plant`` wall-clock timer): achieved rate, period jitter
+  (|tick interval - T|) p50/p99/max, missed periods (intervals > 1.5 T), sensor-to-command
+  latency (command arrival at the plant minus the stamp of the joint state it answers) p50/p99;
+* lockstep: real-time factor of the stepping loop with recording on (plant's loop wall time;
+  and of the whole run including start-up);
+* CPU per node (user + system from /proc/<pid>/stat over the node's life).
+Prints the figures and writes benchmarks/results/graph.json.  DDS stays on loopback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+
+from csea_ros.cli.run import analyse, run_graph  # noqa: E402
+from csea_ros.model.scenario import load_scenario  # noqa: E402
+
+
+def _machine() -> dict:
+    try:
+        lscpu = subprocess.run(['lscpu'], capture_output=True, text=True).stdout
+        model = next((line.split(':', 1)[1].strip() for line in lscpu.splitlines()
+                      if line.startswith('Model name')), '')
+    except OSError:
+        model = ''
+    return {'nproc': os.cpu_count(), 'cpu': model, 'python': platform.python_version(),
+            'load_average_at_start': os.getloadavg()}
+
+
+def _cpu(result: dict) -> dict:
+    return {n: round(v['cpu_percent'], 1) for n, v in result['cpu'].items()
+            if v['cpu_percent'] is not None}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument('--rt-cycles', type=float, default=4.0)
+    ap.add_argument('--lockstep-cycles', type=float, default=3.0)
+    ap.add_argument('--out', type=Path, default=ROOT / 'benchmarks' / 'results' / 'graph.json')
+    args = ap.parse_args(argv)
+    out: dict = {'machine': _machine(), 'scenario': 'thesis_sim'}
+    with tempfile.TemporaryDirectory(prefix='bench_graph_') as tmp:
+        sc = load_scenario('thesis_sim', [('cycles', args.rt_cycles)])
+        t0 = time.monotonic()
+        rt = run_graph(sc, Path(tmp) / 'rt', 'realtime')
+        summary, _log, run = analyse(rt['mcap'], sc)
+        timing = rt['plant_timing']
+        out['realtime'] = {
+            'duration_s': sc.run_duration_s, 'control_rate_hz': sc.params.controller.rate_hz,
+            'achieved_rate_hz': timing.get('rate_hz'),
+            'period_jitter_us': timing.get('jitter_us'),
+            'missed_periods': timing.get('missed_periods'),
+            'missed_periods_total': timing.get('missed_total'),
+            'ticks': timing.get('ticks'),
+            'sensor_to_command_latency_us': timing.get('latency_us'),
+            'commands_per_state': (run.message_count('actuator_command')
+                                   / max(1, run.message_count('joint_states'))),
+            'cpu_percent': _cpu(rt), 'wall_s': time.monotonic() - t0,
+            'stable': summary['stable'],
+            'knee_error_max_deg': summary['knee_error_max_deg']['all'],
+        }
+        sc = load_scenario('thesis_sim', [('cycles', args.lockstep_cycles)])
+        ls = run_graph(sc, Path(tmp) / 'ls', 'lockstep')
+        lt = ls['plant_timing']
+        out['lockstep'] = {
+            'duration_s': sc.run_duration_s, 'steps': lt.get('steps'),
+            'loop_wall_s': lt.get('loop_wall_s'),
+            'real_time_factor_loop': lt.get('real_time_factor'),
+            'real_time_factor_with_startup': ls['real_time_factor'],
+            'recording': True, 'cpu_percent': _cpu(ls),
+        }
+    r, l_ = out['realtime'], out['lockstep']
+    j, lat = r['period_jitter_us'] or {}, r['sensor_to_command_latency_us'] or {}
+    print(f"machine: {out['machine']['nproc']} cores, {out['machine']['cpu']}, load "
+          f"{out['machine']['load_average_at_start'][0]:.2f}")
+    print(f"real time 1 kHz, {r['duration_s']:.1f} s: rate {r['achieved_rate_hz']:.1f} Hz, "
+          f"jitter p50 {j.get('p50', float('nan')):.0f} us p99 {j.get('p99', float('nan')):.0f} "
+          f"us max {j.get('max', float('nan')):.0f} us, missed periods {r['missed_periods']}, "
+          f"latency p50 {lat.get('p50', float('nan')):.0f} us p99 "
+          f"{lat.get('p99', float('nan')):.0f} us, commands/state "
+          f"{r['commands_per_state']:.3f}, stable {r['stable']}")
+    print(f"  CPU % per node: {r['cpu_percent']}")
+    print(f"lockstep {l_['duration_s']:.1f} s sim, {l_['steps']} steps: loop RTF "
+          f"{l_['real_time_factor_loop']:.3f} (with start-up "
+          f"{l_['real_time_factor_with_startup']:.3f}), CPU % {l_['cpu_percent']}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2) + '\n', encoding='utf-8')
+    print(f'written: {args.out}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

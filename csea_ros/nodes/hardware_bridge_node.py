@@ -1,0 +1,1099 @@
+"""``hardware_bridge``: EPOS 24/5 (torque as current, encoder), Razor IMU (knee angle) and the KEB
+brake behind the same topics as ``sim_plant``, with watchdogs and device faults.
+
+    ros2 run csea_ros hardware_bridge --ros-args --params-file config/nodes/hardware_bridge.yaml
+
+A thin node around the drivers of :mod:`csea_ros.hardware` (no physics, no protocol here):
+:class:`~csea_ros.hardware.epos.EposDriver` (CANopen: RPDO1 + one SYNC per control period,
+TPDO1/2 answer it), :class:`~csea_ros.hardware.brake.BrakeDriver` (EPOS digital output) and
+:class:`~csea_ros.hardware.razor_imu.RazorImu` (serial).  A dedicated loop thread runs at
+``control_rate_hz`` on the monotonic clock (missed periods are counted, never burst); the ROS
+executor only handles subscriptions and services.
+
+Topics (relative names, the same types, QoS and conventions as ``sim_plant``, so the controller
+cannot tell them apart; publishers reliable keep-last 100):
+
+* subscribes ``actuator_command`` (csea_msgs/ActuatorCommand, reliable keep-last 100) and
+  ``estop`` (std_msgs/Bool, reliable keep-last 10);
+* ``joint_states`` (sensor_msgs/JointState), one per control period with fresh drive feedback,
+  stamped with the node clock at the SYNC that sampled it; joints ``knee`` and ``actuator``:
+  position (rad): knee = IMU shank angle (gap fill below), actuator = EPOS position actual
+  (quadcounts -> rad at the gear output, :class:`~csea_ros.hardware.units.DriveScaling`);
+  velocity (rad/s): knee = rate between the last two IMU samples (the Razor AHRS firmware gives
+  angles only), actuator = EPOS velocity actual (integer motor rpm -> rad/s); effort (N m): knee
+  = k_s (theta_a - theta_knee) from the measured angles, actuator = torque of the drive's current
+  actual (the current of the previous setpoint, in force until this SYNC), both through
+  :func:`csea_ros.model.plant_io.measured_efforts` like ``sim_plant``;
+* ``imu`` (sensor_msgs/Imu, frame ``knee``): orientation = rotation by the knee angle about +y
+  (:func:`~csea_ros.model.plant_io.axis_angle_quaternion`), angular_velocity.y = knee velocity,
+  linear_acceleration_covariance[0] = -1 (none), every control period like ``sim_plant``;
+* ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): statuses ``hardware_bridge: safe state``
+  (ERROR with the reasons while latched), ``drive`` (state, EMCY / fault names, heartbeat age,
+  bus load estimate, frames/s, missed feedback), ``imu`` (rate, sample age, staleness, parser
+  counters), ``brake`` (policy, commanded, confirmed by the drive's output read-back) and
+  ``watchdog`` (command age); every ``1 / diagnostics_rate_hz`` (0 = every control period) and at
+  once when the safe state changes;
+* with ``publish_ground_contact``: ``ground_contact`` (csea_msgs/GroundContact), the scenario's
+  contact with simulated devices, else ``false`` (the test bench has no foot);
+* with simulated devices: ``sim/ground_truth`` (std_msgs/Float64MultiArray, the fields of
+  ``sim_plant``'s ``GROUND_TRUTH_FIELDS``): the plant state the drive sampled at that SYNC.
+
+Knee angle, 50 Hz IMU in a 1 kHz loop (the driver's gap-fill policy, ``imu.gap_fill``): default
+``hold``: each period uses the newest accepted IMU sample unchanged (up to 20 ms old, plus
+transport); its age is known and reported; noise is not amplified.  ``extrapolate`` adds the
+last rate for at most ``imu.max_extrapolation_s``.  A sample older than
+``watchdog.imu_stale_s`` (or a closed port, or only garbage) is a fault.
+
+Safe state and recovery.  Causes (each latched, with its reason on ``/diagnostics`` at ERROR):
+command older than ``watchdog.command_timeout_s`` (armed by the first command; before it the
+bridge holds current 0 and the brake per policy), non-finite command, ``estop`` true, IMU stale
+or unplugged or sending garbage, any drive fault of the driver (EMCY by name, e.g. over-current
+0x2310; heartbeat lost for ``watchdog.heartbeat_timeout_s``; statusword FAULT; missing
+feedback), CAN bus-off (error frames with the bus-off flag from the CAN controller, or a send
+error).  Safe state = motor current 0 and the brake per ``brake.safe_state_policy``:
+``release`` (default: the KEB COMBINORM is energised = locked and releases on power loss, so
+every failure ends in that one state; the knee is then free) or ``engage`` (the spring carries
+the load; holds only while 24 V and the output stay up).  Bridge-level causes keep the power
+stage enabled with setpoint 0 so feedback keeps flowing; drive-level causes go through the
+driver's own safe state (setpoint 0, brake hook, controlword Shutdown), and ``joint_states``
+pause while the drive gives no feedback.  Recovery is explicit, never automatic: the service
+``~/reset_fault`` (csea_msgs/srv/ResetFault) re-checks every latched cause and refuses, naming
+it, while one persists (command still stale, estop still true, IMU still stale, no drive
+heartbeat, the drive staying in FAULT after the reset edge, bus-off frames still coming); else
+it resets and re-enables the drive and clears the latch.
+
+Simulated devices (``simulated_devices: true``): a :class:`~csea_ros.hardware.sim_epos.SimEpos`
+whose shaft is the model's plant (:class:`~csea_ros.hardware.plant_shaft.PlantShaft`, the
+scenario's load from ``prepare_run``) and a :class:`~csea_ros.hardware.sim_imu.SimRazor`
+streaming the plant's knee angle run IN THIS PROCESS (python-can's virtual bus only links buses
+of one process); the drivers still exchange real CAN frames and real pty bytes with them.  The
+scenario is ``sim.scenario`` (+ ``sim.set`` key=value list) or, when that is empty, the dotted
+``params.*`` / ``reference.*`` / ``scenario.*`` parameters (what ``csea-run`` writes for
+``sim_plant``, see :func:`runner_parameters`).  ``sim.duration_s`` > 0 ends the run (exit 0)
+after that much simulated time.  Fault injection for tests: the service ``~/sim/inject``
+(csea_msgs/srv/ResetFault; the request's ``reason`` is the command): ``overcurrent`` (EMCY
+0x2310, persists until cleared), ``emcy:0xCODE`` (one shot), ``heartbeat_loss``,
+``imu_garbage`` (bytes that never form a frame, as a baud mismatch), ``imu_unplug``,
+``imu_hang``, ``bus_off`` (bus-off error frames every 50 ms), ``clear`` (remove every cause;
+an unplugged IMU comes back on a new pty).
+
+Parameters are read-only (device configuration); invalid values stop the node before any
+device is touched (exit 2); a device that cannot be brought up stops it with exit 1 after an
+orderly release; SIGINT/SIGTERM disable the drive in order (current 0, brake per policy,
+Shutdown, heartbeat consumer off, NMT pre-operational) and exit 0.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import can
+import yaml
+from csea_msgs.msg import ActuatorCommand, GroundContact
+from csea_msgs.srv import ResetFault
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
+
+from ..hardware.brake import OUTPUT_BITS, BrakeDriver
+from ..hardware.epos import EposConfig, EposDriver, EposError, EposFaultError
+from ..hardware.plant_shaft import PlantShaft
+from ..hardware.razor_imu import RazorConfig, RazorImu, ShankEstimate
+from ..hardware.sim_epos import SimEpos
+from ..hardware.sim_imu import SimRazor
+from ..hardware.units import DriveScaling
+from ..model.params import ParameterError
+from ..model.plant_io import axis_angle_quaternion, measured_efforts
+from ..model.scenario import Scenario, load_scenario, parse_set, scenario_path
+from ..model.simulation import RunSetup, prepare_run
+from .common import (
+    ModelParameters,
+    main_for,
+    reference_specs,
+    reliable,
+    run_specs,
+    scenario_from_values,
+    set_stamp,
+    system_specs,
+)
+from .sim_plant_node import GROUND_TRUTH_FIELDS, timing_stats
+
+NODE_NAME = 'hardware_bridge'
+#: CAN bit rates a CANopen device supports (CiA 301 bit timing table).
+CAN_BITRATES = (10_000, 20_000, 50_000, 125_000, 250_000, 500_000, 800_000, 1_000_000)
+#: CAN error-frame flag of a bus-off controller (linux/can/error.h CAN_ERR_BUSOFF).
+CAN_ERR_BUSOFF = 0x40
+SAFE_STATE_POLICIES = ('release', 'engage')
+SIM_COMMANDS = ('overcurrent', 'emcy:0xCODE', 'heartbeat_loss', 'imu_garbage', 'imu_unplug',
+                'imu_hang', 'bus_off', 'clear')
+
+_S, _D, _I, _B, _SA = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
+                       ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_BOOL,
+                       ParameterType.PARAMETER_STRING_ARRAY)
+
+
+class DeviceStartError(RuntimeError):
+    """A device could not be opened or brought up (exit 1, nothing enabled)."""
+
+
+# -- parameters ------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any
+    kind: int
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] = ()
+
+
+def _p(name: str, default: Any, description: str, low: float | None = None,
+       high: float | None = None, choices: tuple[str, ...] = ()) -> Param:
+    kind = {bool: _B, int: _I, float: _D, str: _S, list: _SA}[type(default)]
+    return Param(name, default, kind, description, low, high, choices)
+
+
+#: Every parameter of the node (read-only), with its range; the rig's values and their sources
+#: are in config/nodes/hardware_bridge.yaml.
+PARAMS: tuple[Param, ...] = (
+    _p('can.interface', 'socketcan', 'python-can interface: socketcan on the rig, virtual in '
+       'tests (a python-can interface name)'),
+    _p('can.channel', 'can0', 'python-can channel (can0; any name on the virtual bus)'),
+    _p('can.bitrate', 1_000_000, 'CAN bit rate (bit/s), one of the CiA 301 rates; ignored by '
+       'the virtual bus', 10_000, 1_000_000),
+    _p('can.node_id', 1, 'CANopen node id of the EPOS (DIP switches)', 1, 127),
+    _p('can.master_node_id', 127, 'node id of our heartbeat (COB-ID 0x700 + id)', 1, 127),
+    _p('can.heartbeat_period_s', 0.02, 'drive producer heartbeat 0x1017 and master heartbeat '
+       'period (s)', 0.001, 65.535),
+    _p('can.feedback_timeout_s', 0.005, 'wait for the TPDOs answering a SYNC (s)', 1e-4, 1.0),
+    _p('can.max_missed_feedback', 3, 'consecutive periods without TPDOs before a drive fault',
+       1, 1000),
+    _p('can.sdo_timeout_s', 0.3, 'SDO response timeout (s)', 0.001, 10.0),
+    _p('can.state_timeout_s', 0.3, 'timeout of each DSP-402 state transition (s)', 0.001, 10.0),
+    _p('drive.encoder_lines_per_rev', 1000, 'encoder lines per motor turn (0x2210 sub 1; MR '
+       'Type L: 4000 quadcounts = 1000 lines)', 16, 7500),
+    _p('drive.gear_ratio', 160.0, 'harmonic drive ratio i_G (SHD-20-160)', 1.0, 1000.0),
+    _p('drive.torque_constant_nm_per_a', 0.0369, 'motor torque constant k_tau (N m/A)',
+       1e-4, 10.0),
+    _p('drive.continuous_current_limit_ma', 3470, '0x6410 sub 1 (mA)', 1, 32767),
+    _p('drive.output_current_limit_ma', 6940, '0x6410 sub 2, peak (mA)', 1, 32767),
+    _p('serial.port', '/dev/ttyUSB0', 'serial device of the Razor IMU'),
+    _p('serial.baudrate', 57600, 'serial baud rate (Razor AHRS firmware: 57600)', 2, 4_000_000),
+    _p('imu.mode', 'text', 'Razor output format', choices=('text', 'binary')),
+    _p('imu.axis', 'pitch', 'Razor angle used as the shank angle',
+       choices=('yaw', 'pitch', 'roll')),
+    _p('imu.sign', 1, 'calibration: shank angle = sign * radians(axis) + offset_rad; +1 or -1',
+       -1, 1),
+    _p('imu.offset_rad', 0.0, 'calibration offset (rad), leg in a known pose', -math.pi,
+       math.pi),
+    _p('imu.gap_fill', 'hold', 'knee angle between the 50 Hz samples',
+       choices=('hold', 'extrapolate')),
+    _p('imu.max_extrapolation_s', 0.04, 'extrapolation horizon with gap_fill extrapolate (s)',
+       1e-3, 1.0),
+    _p('watchdog.command_timeout_s', 0.05, 'an actuator_command older than this (s) latches '
+       'the safe state', 1e-3, 10.0),
+    _p('watchdog.imu_stale_s', 0.1, 'an IMU sample older than this (s) latches the safe state '
+       '(5 frame periods)', 0.025, 10.0),
+    _p('watchdog.heartbeat_timeout_s', 0.1, 'drive heartbeat loss time, both directions '
+       '(0x1016 consumer and master monitor) (s)', 0.002, 65.0),
+    _p('brake.output', 'A', 'EPOS digital output wired to the brake MOSFET',
+       choices=tuple(OUTPUT_BITS)),
+    _p('brake.safe_state_policy', 'release', 'brake in the safe state: release (= power loss, '
+       'the KEB COMBINORM is NOT fail-safe) or engage', choices=SAFE_STATE_POLICIES),
+    _p('brake.engage_delay_s', 0.02, 'brake torque rise time t_12 (Eq 5.1; not public) (s)',
+       0.0, 5.0),
+    _p('control_rate_hz', 1000.0, 'rate of the loop: one RPDO + SYNC per period (Hz)',
+       1.0, 5000.0),
+    _p('spring_stiffness_nm_per_rad', 269.95, 'k_s for the knee effort k_s (th_a - th_knee) '
+       '(N m/rad, measured, section 7.3)', 1.0, 1e5),
+    _p('publish_ground_contact', False, 'publish ground_contact (simulated: the scenario, '
+       'else false)'),
+    _p('diagnostics_rate_hz', 0.0, '/diagnostics rate (Hz); 0 = every control period', 0.0,
+       5000.0),
+    _p('stats_path', '', 'write timing statistics (JSON) here at exit; empty: none'),
+    _p('simulated_devices', False, 'start SimEpos (plant model shaft) and SimRazor in this '
+       'process, on the virtual CAN channel and a pty'),
+    _p('sim.scenario', '', 'simulated devices: scenario name or YAML path; empty: the dotted '
+       'params./reference./scenario. parameters (as csea-run writes them)'),
+    _p('sim.set', [''], 'simulated devices: key=value overrides of sim.scenario'),
+    _p('sim.duration_s', 0.0, 'simulated devices: stop (exit 0) after this simulated time (s); '
+       '0 = run until stopped', 0.0, 36000.0),
+)
+
+
+def _descriptor(p: Param) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=p.name, type=p.kind, description=p.description, read_only=True)
+    if p.kind == _D and p.low is not None and p.high is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.low),
+                                                     to_value=float(p.high), step=0.0)]
+    if p.kind == _I and p.low is not None and p.high is not None:
+        d.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high), step=1)]
+    if p.choices:
+        d.additional_constraints = 'one of: ' + ', '.join(p.choices)
+    return d
+
+
+@dataclasses.dataclass(frozen=True)
+class BridgeConfig:
+    """Validated parameters; :meth:`from_values` raises ParameterError naming the parameter."""
+
+    values: dict[str, Any]
+    epos: EposConfig
+    razor: RazorConfig
+    scaling: DriveScaling
+
+    @staticmethod
+    def from_values(values: dict[str, Any]) -> BridgeConfig:
+        v = values
+        for p in PARAMS:
+            x = v[p.name]
+            if p.kind == _D and not math.isfinite(x):
+                raise ParameterError(f'{p.name}: must be finite, got {x!r}')
+            if p.low is not None and p.kind in (_D, _I) and not p.low <= x <= p.high:
+                raise ParameterError(f'{p.name}: must lie in [{p.low}, {p.high}], got {x!r}')
+            if p.choices and x not in p.choices:
+                raise ParameterError(f'{p.name}: expected one of {p.choices}, got {x!r}')
+        for name in ('can.interface', 'can.channel', 'serial.port'):
+            if not str(v[name]).strip():
+                raise ParameterError(f'{name}: must not be empty')
+        if v['can.interface'] not in can.interfaces.VALID_INTERFACES:
+            raise ParameterError(f"can.interface: unknown python-can interface "
+                                 f"{v['can.interface']!r} (socketcan on the rig, virtual in "
+                                 'tests)')
+        if v['can.bitrate'] not in CAN_BITRATES:
+            raise ParameterError(f'can.bitrate: expected one of {CAN_BITRATES}, got '
+                                 f"{v['can.bitrate']!r}")
+        if v['imu.sign'] not in (1, -1):
+            raise ParameterError(f"imu.sign: must be +1 or -1, got {v['imu.sign']!r}")
+        if v['watchdog.heartbeat_timeout_s'] <= v['can.heartbeat_period_s']:
+            raise ParameterError('watchdog.heartbeat_timeout_s: must exceed '
+                                 'can.heartbeat_period_s')
+        if v['simulated_devices'] and v['can.interface'] != 'virtual':
+            raise ParameterError("simulated_devices: needs can.interface 'virtual' (the "
+                                 'simulated EPOS lives on a python-can virtual bus)')
+        if not v['simulated_devices'] and v['can.interface'] == 'virtual':
+            raise ParameterError("can.interface 'virtual' without simulated_devices: nothing "
+                                 'would answer on the bus')
+        try:
+            scaling = DriveScaling(
+                encoder_lines_per_rev=v['drive.encoder_lines_per_rev'],
+                gear_ratio=v['drive.gear_ratio'],
+                torque_constant_nm_per_a=v['drive.torque_constant_nm_per_a'],
+                continuous_current_limit_ma=v['drive.continuous_current_limit_ma'],
+                output_current_limit_ma=v['drive.output_current_limit_ma'])
+            epos = EposConfig(
+                channel=v['can.channel'], interface=v['can.interface'],
+                bitrate=v['can.bitrate'], node_id=v['can.node_id'],
+                master_node_id=v['can.master_node_id'], scaling=scaling,
+                heartbeat_period_s=v['can.heartbeat_period_s'],
+                heartbeat_consumer_time_s=v['watchdog.heartbeat_timeout_s'],
+                sdo_timeout_s=v['can.sdo_timeout_s'], state_timeout_s=v['can.state_timeout_s'],
+                feedback_timeout_s=v['can.feedback_timeout_s'],
+                max_missed_feedback=v['can.max_missed_feedback'])
+            razor = RazorConfig(
+                port=v['serial.port'], baudrate=v['serial.baudrate'],
+                binary=v['imu.mode'] == 'binary', axis=v['imu.axis'], sign=v['imu.sign'],
+                offset_rad=v['imu.offset_rad'], stale_after_s=v['watchdog.imu_stale_s'],
+                gap_fill=v['imu.gap_fill'], max_extrapolation_s=v['imu.max_extrapolation_s'])
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        return BridgeConfig(dict(v), epos, razor, scaling)
+
+
+# -- scenarios for the simulated devices ---------------------------------------------------------
+
+def scenario_plant(name_or_path: str) -> str:
+    """The ``plant`` key of a scenario file ('sim_plant' when absent): which node stands in for
+    the hardware in ``csea-run`` ('bridge' = this node with simulated devices)."""
+    doc = yaml.safe_load(scenario_path(name_or_path).read_text(encoding='utf-8')) or {}
+    plant = doc.get('plant', 'sim_plant')
+    if plant not in ('sim_plant', 'bridge'):
+        raise ParameterError(f"{name_or_path}: plant: expected sim_plant or bridge, got "
+                             f'{plant!r}')
+    return str(plant)
+
+
+def load_bridge_scenario(name_or_path: str, sets: list[tuple[str, Any]] | None = None,
+                         seed: int | None = None) -> Scenario:
+    """:func:`~csea_ros.model.scenario.load_scenario` that also accepts the ``plant`` key of
+    the ``*_bridge`` scenarios (the model's loader rejects unknown keys)."""
+    path = scenario_path(name_or_path)
+    if not path.is_file():
+        return load_scenario(name_or_path, sets, seed)  # its error message lists the names
+    doc = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
+    if not isinstance(doc, dict) or 'plant' not in doc:
+        return load_scenario(name_or_path, sets, seed)
+    scenario_plant(str(path))
+    doc = {k: v for k, v in doc.items() if k != 'plant'}
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp_path = Path(tmp) / path.name
+        tmp_path.write_text(yaml.safe_dump(doc), encoding='utf-8')
+        return load_scenario(str(tmp_path), sets, seed)
+
+
+def runner_parameters(scenario: Scenario, stats_path: str = '',
+                      overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Dotted parameters of ``/hardware_bridge`` for ``csea-run`` to run ``scenario`` with the
+    bridge and simulated devices instead of ``sim_plant`` (real time only).
+
+    The scenario itself comes from the dotted ``params.* / reference.* / scenario.*`` values
+    the runner already writes for every node (``/**``, :func:`~.common.scenario_to_values`);
+    these are the bridge's own settings on top (``nest()`` them into the params file).
+    """
+    rate = float(scenario.params.controller.rate_hz)
+    out: dict[str, Any] = {
+        'use_sim_time': False,
+        'simulated_devices': True,
+        'sim.scenario': '',
+        'sim.duration_s': float(scenario.run_duration_s),
+        'can.interface': 'virtual',
+        'can.channel': f'csea-bridge-{scenario.name}',
+        'control_rate_hz': rate,
+        'spring_stiffness_nm_per_rad': float(scenario.params.actuator.stiffness_nm_per_rad),
+        'drive.gear_ratio': float(scenario.params.actuator.gear_ratio),
+        'drive.torque_constant_nm_per_a': float(scenario.params.motor.torque_constant_nm_per_a),
+        'drive.encoder_lines_per_rev': _encoder_lines(scenario),
+        'publish_ground_contact': True,
+        # generous times: a shared 2-core machine shows ~80 ms scheduling stalls
+        'can.feedback_timeout_s': 0.1,
+        'watchdog.command_timeout_s': 0.3,
+        'watchdog.heartbeat_timeout_s': 0.4,
+        'watchdog.imu_stale_s': 0.3,
+        'diagnostics_rate_hz': 10.0,
+        'stats_path': stats_path,
+    }
+    out.update(overrides or {})
+    return out
+
+
+def _encoder_lines(scenario: Scenario) -> int:
+    counts = scenario.params.sensors.encoder_counts_per_output_rev
+    gear = scenario.params.actuator.gear_ratio
+    lines = int(round(counts / (4.0 * gear))) if counts else 1000
+    return min(max(lines, 16), 7500)
+
+
+# -- simulated devices ---------------------------------------------------------------------------
+
+class SimulatedDevices:
+    """SimEpos (shaft = the model's plant) + SimRazor (the plant's knee angle) in this process,
+    plus the fault injection of ``~/sim/inject``."""
+
+    def __init__(self, setup: RunSetup, cfg: BridgeConfig) -> None:
+        self.setup = setup
+        self.cfg = cfg
+        sc = setup.scenario
+        self.shaft = PlantShaft.from_setup(setup)
+        period = 1.0 / float(cfg.values['control_rate_hz'])
+        # the physical truth of the axis: the scenario's gear and encoder (the bridge's own
+        # drive.* parameters should match; a mismatch shows as wrong SI values, as on a rig)
+        truth = DriveScaling(encoder_lines_per_rev=_encoder_lines(sc),
+                             gear_ratio=sc.params.actuator.gear_ratio,
+                             torque_constant_nm_per_a=sc.params.motor.torque_constant_nm_per_a,
+                             continuous_current_limit_ma=cfg.scaling.continuous_current_limit_ma,
+                             output_current_limit_ma=cfg.scaling.output_current_limit_ma)
+        self.epos = SimEpos(cfg.epos.channel, self.shaft, node_id=cfg.epos.node_id,
+                            scaling=truth, cycle_period_s=period,
+                            brake_output_bit=OUTPUT_BITS[cfg.values['brake.output']])
+        self.noise_deg = math.degrees(sc.params.sensors.imu_noise_std_rad)
+        self.seed = sc.seed
+        self.razor: SimRazor | None = None
+        self._bus_off: threading.Event | None = None
+        self._bus: can.BusABC | None = None
+        self.unplugged = False
+
+    def _angles(self, _t_s: float) -> tuple[float, float, float]:
+        """A perfectly calibrated mounting: the configured axis shows the knee angle such that
+        the bridge's sign and offset recover it."""
+        rc = self.cfg.razor
+        deg = math.degrees((self.shaft.knee_angle_rad - rc.offset_rad) * rc.sign)
+        deg = max(-89.0, min(89.0, deg)) if rc.axis == 'pitch' else deg
+        return tuple(deg if a == rc.axis else 0.0 for a in ('yaw', 'pitch', 'roll'))  # type: ignore[return-value]
+
+    def _start_razor(self) -> None:
+        self.razor = SimRazor(self._angles, noise_deg=self.noise_deg, seed=self.seed,
+                              binary=False).start()
+        self.unplugged = False
+
+    def start(self) -> None:
+        self.epos.start()
+        self._start_razor()
+
+    @property
+    def razor_port(self) -> str:
+        assert self.razor is not None
+        return self.razor.port
+
+    def stop(self) -> None:
+        self._stop_bus_off()
+        if self.razor is not None:
+            self.razor.stop()
+        self.epos.stop()
+
+    def _stop_bus_off(self) -> None:
+        if self._bus_off is not None:
+            self._bus_off.set()
+            self._bus_off = None
+        if self._bus is not None:
+            time.sleep(0.06)
+            self._bus.shutdown()
+            self._bus = None
+
+    def _start_bus_off(self) -> None:
+        if self._bus_off is not None:
+            return
+        stop = threading.Event()
+        self._bus_off = stop
+        self._bus = bus = can.Bus(interface='virtual', channel=self.cfg.epos.channel)
+
+        def run() -> None:  # the CAN controller reporting bus-off, as error frames
+            frame = can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True,
+                                is_extended_id=False, dlc=8, data=bytes(8))
+            while not stop.is_set():
+                try:
+                    bus.send(frame)
+                except can.CanError:
+                    return
+                stop.wait(0.05)
+
+        threading.Thread(target=run, daemon=True, name='sim-bus-off').start()
+
+    def inject(self, what: str) -> str:
+        what = what.strip()
+        assert self.razor is not None
+        if what == 'overcurrent':
+            self.epos.persistent_fault = 0x2310
+            self.epos.inject_fault(0x2310)
+        elif what.startswith('emcy:'):
+            try:
+                code = int(what[5:], 0)
+            except ValueError:
+                raise ValueError(f'emcy: expected a code such as emcy:0x4210, got {what!r}') \
+                    from None
+            if not 0x1000 <= code <= 0xFFFF:
+                raise ValueError(f'emcy: code must be an error code 0x1000..0xFFFF, got {what}')
+            self.epos.inject_fault(code)
+        elif what == 'heartbeat_loss':
+            self.epos.stop_heartbeat()
+        elif what == 'imu_garbage':
+            self.razor.wrong_baud = True
+        elif what == 'imu_hang':
+            self.razor.hang = True
+        elif what == 'imu_unplug':
+            self.razor.unplug()
+            self.unplugged = True
+        elif what == 'bus_off':
+            self._start_bus_off()
+        elif what == 'clear':
+            self.epos.persistent_fault = None
+            self.epos.resume_heartbeat()
+            self.razor.wrong_baud = False
+            self.razor.hang = False
+            if self.unplugged:
+                self.razor.stop()
+                self._start_razor()
+            self._stop_bus_off()
+        else:
+            raise ValueError(f'unknown command {what!r}; known: {", ".join(SIM_COMMANDS)}')
+        return f'injected {what}'
+
+
+# -- bus statistics --------------------------------------------------------------------------
+
+def frame_bits(dlc: int) -> int:
+    """Worst-case bits of a standard (11-bit) CAN data frame with ``dlc`` bytes including bit
+    stuffing and the 3-bit interframe space: 47 + 8 n + floor((34 + 8 n - 1) / 4) (Davis, Burns,
+    Bril, Lukkien 2007, "Controller Area Network (CAN) schedulability analysis: refuted,
+    revisited and revised", Eq 2 with g = 34)."""
+    n = max(0, min(8, int(dlc)))
+    return 47 + 8 * n + (34 + 8 * n - 1) // 4
+
+
+class BusMonitor(can.Listener):
+    """Counts the frames seen on the master's bus (received ones; our own are added by the
+    bridge) and watches for bus-off error frames."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.frames = 0
+        self.bits = 0
+        self.busoff_frames = 0
+        self.last_busoff_s: float | None = None
+        self.error_frames = 0
+
+    def on_message_received(self, msg: can.Message) -> None:
+        with self.lock:
+            if msg.is_error_frame:
+                self.error_frames += 1
+                if msg.arbitration_id & CAN_ERR_BUSOFF:
+                    self.busoff_frames += 1
+                    self.last_busoff_s = time.monotonic()
+                return
+            self.frames += 1
+            self.bits += frame_bits(msg.dlc)
+
+    def add_own(self, dlcs: tuple[int, ...]) -> None:
+        with self.lock:
+            self.frames += len(dlcs)
+            self.bits += sum(frame_bits(d) for d in dlcs)
+
+    def totals(self) -> tuple[int, int]:
+        with self.lock:
+            return self.frames, self.bits
+
+
+# -- the node --------------------------------------------------------------------------------
+
+class HardwareBridgeNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        for p in PARAMS:
+            self.declare_parameter(p.name, p.default, _descriptor(p))
+        values = {p.name: self.get_parameter(p.name).value for p in PARAMS}
+        values['sim.set'] = [s for s in (values['sim.set'] or []) if s]
+        if self.get_parameter('use_sim_time').value:
+            raise ParameterError('use_sim_time: the hardware bridge runs in real time only')
+        self.cfg = BridgeConfig.from_values(values)
+        self.values = self.cfg.values
+        self.period_s = 1.0 / float(self.values['control_rate_hz'])
+        self.stiffness = float(self.values['spring_stiffness_nm_per_rad'])
+        self.simulated = bool(self.values['simulated_devices'])
+        self.setup: RunSetup | None = None
+        self.sim: SimulatedDevices | None = None
+        self.finished = False
+        self.exit_status = 0
+        self.linger_s = 0.3
+        if self.simulated:
+            self.setup = self._scenario_setup()  # raises ParameterError: nothing started
+            rate = self.setup.scenario.params.controller.rate_hz
+            if abs(rate - float(self.values['control_rate_hz'])) > 1e-9:
+                self.get_logger().warning(f'control_rate_hz {self.values["control_rate_hz"]} '
+                                          f'differs from the scenario rate {rate}')
+        self.steps_limit = (int(round(float(self.values['sim.duration_s']) / self.period_s))
+                            if self.simulated and self.values['sim.duration_s'] > 0 else 0)
+
+        # -- state shared between the loop thread, the executor and the services
+        self._io = threading.RLock()
+        self._stop = threading.Event()
+        self._cmd: ActuatorCommand | None = None
+        self._cmd_arrival_s: float | None = None
+        self._estop = False
+        self.faults: dict[str, str] = {}  # cause -> reason (latched)
+        self._faults_changed = False
+        self.command_log: deque[tuple[float, float]] | None = None  # (time.time(), torque)
+        self._tick_wall: list[int] = []
+        self._missed = 0
+        self._ticks = 0
+        self._last_fb = None
+        self._last_est: ShankEstimate | None = None
+        self._diag_next = 0.0
+        self._diag_period = (0.0 if self.values['diagnostics_rate_hz'] == 0 else
+                             1.0 / float(self.values['diagnostics_rate_hz']))
+        self._t_start = time.monotonic()
+        self._bus_t0 = (time.monotonic(), 0, 0)
+        self._bus_rate = (0.0, 0.0)  # frames/s, bits/s
+
+        # -- devices: IMU first, the drive's power stage last
+        self.bus = BusMonitor()
+        self.drive: EposDriver | None = None
+        self.brake: BrakeDriver | None = None
+        self.imu: RazorImu | None = None
+        try:
+            self._start_devices()
+        except Exception as exc:
+            self._close_devices()
+            if isinstance(exc, DeviceStartError):
+                raise
+            raise DeviceStartError(f'{type(exc).__name__}: {exc}') from exc
+
+        qos = reliable(100)
+        self.pub_js = self.create_publisher(JointState, 'joint_states', qos)
+        self.pub_imu = self.create_publisher(Imu, 'imu', qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', reliable(10))
+        self.pub_contact = (self.create_publisher(GroundContact, 'ground_contact', qos)
+                            if self.values['publish_ground_contact'] else None)
+        self.pub_truth = (self.create_publisher(Float64MultiArray, 'sim/ground_truth', qos)
+                          if self.simulated else None)
+        self.create_subscription(ActuatorCommand, 'actuator_command', self._on_command,
+                                 reliable(100))
+        self.create_subscription(Bool, 'estop', self._on_estop, reliable(10))
+        self.create_service(ResetFault, '~/reset_fault', self._on_reset)
+        if self.simulated:
+            self.create_service(ResetFault, '~/sim/inject', self._on_inject)
+        self._js = JointState()
+        self._js.name = ['knee', 'actuator']
+        self._thread = threading.Thread(target=self._loop, daemon=True, name='bridge-loop')
+        self._thread.start()
+        self.get_logger().info(
+            f'hardware bridge at {self.values["control_rate_hz"]:g} Hz on '
+            f'{self.cfg.epos.interface}:{self.cfg.epos.channel} (node {self.cfg.epos.node_id}), '
+            f'IMU {self.cfg.razor.port}, brake safe state {self.values["brake.safe_state_policy"]}'
+            + (f', simulated devices: scenario {self.setup.scenario.name}' if self.setup else ''))
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def _scenario_setup(self) -> RunSetup:
+        name = str(self.values['sim.scenario']).strip()
+        if name:
+            try:
+                scenario = load_bridge_scenario(name, parse_set(self.values['sim.set']))
+            except (OSError, ValueError) as exc:
+                raise ParameterError(f'sim.scenario: {exc}') from None
+            return prepare_run(scenario)
+        specs = system_specs() + reference_specs() + run_specs()
+        self.model_params = ModelParameters(
+            self, specs, lambda _n: True,
+            lambda values: prepare_run(scenario_from_values(values, specs)))
+        return self.model_params.model
+
+    def _start_devices(self) -> None:
+        cfg = self.cfg
+        razor_cfg = cfg.razor
+        if self.simulated:
+            assert self.setup is not None
+            self.sim = SimulatedDevices(self.setup, cfg)
+            self.sim.start()
+            razor_cfg = dataclasses.replace(razor_cfg, port=self.sim.razor_port)
+        self.imu = RazorImu(razor_cfg)
+        if not self.imu.open():
+            raise DeviceStartError(f'IMU on {razor_cfg.port} did not answer: '
+                                   f'{self.imu.last_error}')
+        self.drive = EposDriver(cfg.epos)
+        self.brake = BrakeDriver(self.drive, output=self.values['brake.output'],
+                                 safe_state_policy=self.values['brake.safe_state_policy'],
+                                 engage_delay_s=self.values['brake.engage_delay_s'])
+        self.drive.connect()
+        assert self.drive.network is not None
+        self.drive.network.notifier.add_listener(self.bus)
+        self.brake.apply_safe_state()  # outputs written during bring-up: brake per policy
+        try:
+            self.drive.bring_up()
+        except EposError as exc:
+            raise DeviceStartError(f'EPOS bring-up on {cfg.epos.interface}:'
+                                   f'{cfg.epos.channel} failed: {exc}') from exc
+
+    def _close_devices(self) -> None:
+        if self.drive is not None:
+            try:
+                self.drive.close()  # safe state, consumer off, NMT pre-operational
+            except Exception as exc:
+                self.get_logger().error(f'drive close: {exc}')
+            for line in self.drive.safe_state_log[-8:]:
+                self.get_logger().info(f'drive: {line}')
+        if self.imu is not None:
+            self.imu.close()
+        if self.sim is not None:
+            self.sim.stop()
+
+    # -- inputs -----------------------------------------------------------------------------------
+    def _on_command(self, msg: ActuatorCommand) -> None:
+        now = time.monotonic()
+        self._cmd, self._cmd_arrival_s = msg, now
+        if self.command_log is not None:
+            self.command_log.append((time.time(), float(msg.motor_torque)))
+
+    def _on_estop(self, msg: Bool) -> None:
+        self._estop = bool(msg.data)
+
+    # -- fault bookkeeping ------------------------------------------------------------------------
+    def _latch(self, cause: str, reason: str) -> None:
+        if cause not in self.faults:
+            self.faults[cause] = reason
+            self._faults_changed = True
+            self.get_logger().error(f'SAFE STATE ({cause}): {reason}')
+
+    def _imu_problem(self, now: float) -> tuple[str, str] | None:
+        imu = self.imu
+        assert imu is not None
+        if not imu.connected:
+            return 'imu_unplugged', f'IMU disconnected: {imu.last_error}'
+        est = imu.estimate(now)
+        age = math.inf if est is None else est.age_s
+        if est is None and now - self._t_start < max(1.0, 5 * self.cfg.razor.stale_after_s):
+            return None  # start-up: the first frame is on its way
+        if est is None or est.stale:
+            c = imu.counters
+            bad = c.garbage + c.partial + c.nan + c.out_of_range + c.jump
+            if bad > self._imu_bad_seen:
+                return 'imu_garbage', (f'IMU sends no valid frame ({bad} rejected: garbage '
+                                       f'{c.garbage}, partial {c.partial}, NaN {c.nan}, range '
+                                       f'{c.out_of_range}, jump {c.jump}); last sample '
+                                       f'{age * 1e3:.0f} ms old')
+            return 'imu_stale', (f'IMU stale: last sample {age * 1e3:.0f} ms old (limit '
+                                 f'{self.cfg.razor.stale_after_s * 1e3:.0f} ms)')
+        return None
+
+    _imu_bad_seen = 0
+
+    def _check_causes(self, now: float) -> None:
+        """Latch every present cause (called each period under the io lock)."""
+        if self._estop:
+            self._latch('estop', 'estop received')
+        cmd, arrival = self._cmd, self._cmd_arrival_s
+        timeout = float(self.values['watchdog.command_timeout_s'])
+        if arrival is not None and now - arrival > timeout:
+            self._latch('command_watchdog', f'no actuator_command for '
+                        f'{(now - arrival) * 1e3:.0f} ms (watchdog {timeout * 1e3:.0f} ms)')
+        if cmd is not None and not math.isfinite(cmd.motor_torque):
+            self._latch('bad_command', f'non-finite torque command {cmd.motor_torque!r}')
+        problem = self._imu_problem(now)
+        if problem is not None:
+            self._latch(*problem)
+        else:
+            c = self.imu.counters  # type: ignore[union-attr]
+            self._imu_bad_seen = c.garbage + c.partial + c.nan + c.out_of_range + c.jump
+        with self.bus.lock:
+            last = self.bus.last_busoff_s
+        drive = self.drive
+        assert drive is not None
+        if last is not None and now - last < 0.25:
+            self._latch('bus_off', 'CAN bus-off (error frames from the CAN controller)')
+            if drive.fault is None:
+                drive.report_fault('bus', 'CAN bus-off', 0x81FD)
+        if drive.fault is not None:
+            f = drive.fault
+            self._latch('drive', f'drive fault ({f.source}): {f.description}')
+
+    # -- the loop ---------------------------------------------------------------------------------
+    def _loop(self) -> None:
+        period = self.period_s
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            next_t += period
+            try:
+                with self._io:
+                    self._tick()
+            except Exception as exc:  # never let the loop die silently: safe state, exit 1
+                self.get_logger().error(f'bridge loop failed: {exc!r}')
+                self.exit_status = 1
+                self.finished = True
+                return
+            if self.finished:
+                return
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -period:
+                self._missed += int(-delay / period)
+                next_t = time.monotonic()
+
+    def _tick(self) -> None:
+        drive, imu, brake = self.drive, self.imu, self.brake
+        assert drive is not None and imu is not None and brake is not None
+        self._tick_wall.append(time.monotonic_ns())
+        self._ticks += 1
+        imu.poll()
+        now = time.monotonic()
+        self._check_causes(now)
+        safe = bool(self.faults)
+        cmd = self._cmd
+        stamp = self.get_clock().now().nanoseconds
+        fb = None
+        if drive.fault is None and drive.enabled:
+            if safe or cmd is None:
+                torque = 0.0
+                want_brake = brake.policy.value == 'engage'
+            else:
+                torque = float(cmd.motor_torque)
+                want_brake = bool(cmd.brake_engage)
+            if brake.commanded_engaged is not want_brake:
+                brake.command(want_brake)
+            try:
+                fb = drive.cycle(torque)
+                self.bus.add_own((6, 0))  # RPDO1 (6 bytes) + SYNC (0 bytes)
+            except EposFaultError:
+                fb = None  # latched: reported next period
+            except can.CanError as exc:
+                drive.report_fault('bus', f'CAN send failed (bus-off?): {exc}')
+                fb = None
+            except EposError as exc:
+                self.get_logger().warning(f'cycle: {exc}', throttle_duration_sec=1.0)
+        est = imu.estimate(now)
+        self._last_est = est
+        if fb is not None:
+            self._last_fb = fb
+        if fb is not None and fb.fresh and est is not None:
+            self._publish_state(stamp, fb, est)
+        if est is not None:
+            self._publish_imu(stamp, est)
+        if self.sim is not None:
+            self._publish_sim(stamp)
+        elif self.pub_contact is not None:
+            self._publish_contact(stamp, False)
+        if self._faults_changed or now >= self._diag_next:
+            self._faults_changed = False
+            self._diag_next = now + self._diag_period
+            self._publish_diagnostics(stamp, now)
+        if self.steps_limit and self.sim is not None and self.sim.shaft.steps >= self.steps_limit:
+            self.get_logger().info(f'simulated run finished after {self.sim.shaft.steps} steps')
+            self.finished = True
+
+    # -- publishing -------------------------------------------------------------------------------
+    def _publish_state(self, stamp: int, fb: Any, est: ShankEstimate) -> None:
+        knee_effort, act_effort = measured_efforts(self.stiffness, fb.actuator_angle_rad,
+                                                   est.angle_rad, fb.motor_torque_nm)
+        js = self._js
+        set_stamp(js.header.stamp, stamp)
+        js.position = [est.angle_rad, fb.actuator_angle_rad]
+        js.velocity = [est.rate_rad_s, fb.actuator_velocity_rad_s]
+        js.effort = [knee_effort, act_effort]
+        self.pub_js.publish(js)
+
+    def _publish_imu(self, stamp: int, est: ShankEstimate) -> None:
+        imu = Imu()
+        set_stamp(imu.header.stamp, stamp)
+        imu.header.frame_id = 'knee'
+        q = axis_angle_quaternion(est.angle_rad)
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q
+        imu.angular_velocity.y = est.rate_rad_s
+        imu.linear_acceleration_covariance[0] = -1.0
+        self.pub_imu.publish(imu)
+
+    def _publish_contact(self, stamp: int, contact: bool) -> None:
+        if self.pub_contact is None:
+            return
+        gc = GroundContact()
+        set_stamp(gc.header.stamp, stamp)
+        gc.contact = contact
+        self.pub_contact.publish(gc)
+
+    def _publish_sim(self, stamp: int) -> None:
+        sim, setup = self.sim, self.setup
+        assert sim is not None and setup is not None
+        k, s = sim.shaft.sampled()
+        self._publish_contact(stamp, bool(setup.contact[min(k, setup.contact.size - 1)]))
+        if self.pub_truth is None:
+            return
+        j = min(k, setup.disturbance.size - 1)
+        gt = Float64MultiArray()
+        gt.layout.dim = [MultiArrayDimension(label=','.join(GROUND_TRUTH_FIELDS),
+                                             size=len(GROUND_TRUTH_FIELDS),
+                                             stride=len(GROUND_TRUTH_FIELDS))]
+        gt.data = [k * self.period_s, s.actuator_angle, s.actuator_velocity, s.knee_angle,
+                   s.knee_velocity, s.spring_torque, s.load_torque,
+                   float(setup.disturbance[j]), s.brake_activation, float(s.locked),
+                   sim.shaft.applied_torque_nm, float(k)]
+        self.pub_truth.publish(gt)
+
+    def _bus_rates(self, now: float) -> tuple[float, float]:
+        t0, f0, b0 = self._bus_t0
+        if now - t0 >= 0.5:
+            frames, bits = self.bus.totals()
+            self._bus_rate = ((frames - f0) / (now - t0), (bits - b0) / (now - t0))
+            self._bus_t0 = (now, frames, bits)
+        return self._bus_rate
+
+    def _publish_diagnostics(self, stamp: int, now: float) -> None:
+        drive, imu, brake = self.drive, self.imu, self.brake
+        assert drive is not None and imu is not None and brake is not None
+
+        def status(name: str, level: bytes, message: str, hw: str,
+                   values: dict[str, Any]) -> DiagnosticStatus:
+            return DiagnosticStatus(level=level, name=f'{NODE_NAME}: {name}', message=message,
+                                    hardware_id=hw, values=[KeyValue(key=k, value=str(v))
+                                                            for k, v in values.items()])
+
+        ok, warn, err = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+        faults = dict(self.faults)
+        summary = status('safe state', err if faults else ok,
+                         ('SAFE STATE: ' + '; '.join(f'{k}: {v}' for k, v in faults.items()))
+                         if faults else ('waiting for the first actuator_command'
+                                         if self._cmd is None else 'running'), NODE_NAME,
+                         {'causes': ','.join(faults) or 'none', 'ticks': self._ticks,
+                          'missed_periods': self._missed})
+        fb = self._last_fb
+        hb = drive.last_heartbeat_age_s
+        frames_s, bits_s = self._bus_rates(now)
+        emcys = [f.description for f in drive.fault_history if f.source == 'emcy']
+        fault = drive.fault
+        drive_level = err if fault is not None or 'bus_off' in faults else ok
+        d = status('drive', drive_level,
+                   f'fault ({fault.source}): {fault.description}' if fault is not None else
+                   ('CAN bus-off' if 'bus_off' in faults else
+                    (fb.state.value if fb is not None else 'no feedback yet')),
+                   f'EPOS node {self.cfg.epos.node_id} on {self.cfg.epos.channel}',
+                   {'state': fb.state.value if fb is not None else 'unknown',
+                    'enabled': drive.enabled,
+                    'fault': fault.description if fault is not None else 'none',
+                    'fault_source': fault.source if fault is not None else 'none',
+                    'emcy_history': '; '.join(emcys[-5:]) or 'none',
+                    'heartbeat_age_s': f'{hb:.4f}' if hb is not None else 'none',
+                    'bus_frames_per_s': f'{frames_s:.0f}',
+                    'bus_load_estimate': f'{bits_s / self.cfg.epos.bitrate:.4f}',
+                    'bus_off_frames': self.bus.busoff_frames,
+                    'current_ma': fb.current_ma if fb is not None else 'none',
+                    'current_limit_active': fb.current_limit_active if fb else 'unknown'})
+        est = self._last_est
+        rate = imu.measured_rate_hz()
+        imu_faults = [k for k in faults if k.startswith('imu')]
+        c = imu.counters
+        i = status('imu', err if imu_faults else (warn if not imu.rate_ok(now) else ok),
+                   faults[imu_faults[0]] if imu_faults else
+                   (f'{rate:.1f} Hz' if rate else 'no rate yet'), imu.config.port,
+                   {'connected': imu.connected, 'rate_hz': f'{rate:.2f}' if rate else 'none',
+                    'sample_age_s': f'{est.age_s:.4f}' if est else 'none',
+                    'stale': est.stale if est else True, 'gap_fill': imu.config.gap_fill,
+                    'frames_ok': c.frames_ok, 'garbage': c.garbage, 'partial': c.partial,
+                    'nan': c.nan, 'out_of_range': c.out_of_range, 'jump': c.jump,
+                    'resyncs': c.resyncs, 'serial_errors': c.serial_errors})
+        b = status('brake', ok, 'engaged' if brake.commanded_engaged else 'released',
+                   f'output {brake.output}',
+                   {'policy': brake.policy.value, 'commanded_engaged': brake.commanded_engaged,
+                    'output_confirmed': brake.output_confirmed,
+                    'reported_engaged': brake.reported_engaged, 'holding': brake.holding})
+        age = None if self._cmd_arrival_s is None else now - self._cmd_arrival_s
+        w = status('watchdog', err if 'command_watchdog' in faults else ok,
+                   faults.get('command_watchdog', 'ok' if age is not None else 'not armed'),
+                   NODE_NAME,
+                   {'command_age_s': f'{age:.4f}' if age is not None else 'none',
+                    'command_timeout_s': self.values['watchdog.command_timeout_s'],
+                    'estop': self._estop})
+        msg = DiagnosticArray()
+        set_stamp(msg.header.stamp, stamp)
+        msg.status = [summary, d, i, b, w]
+        self.pub_diag.publish(msg)
+
+    # -- services ---------------------------------------------------------------------------------
+    def _persisting(self, cause: str, now: float) -> str | None:
+        """Why ``cause`` is still present (None when it is gone)."""
+        drive, imu = self.drive, self.imu
+        assert drive is not None and imu is not None
+        if cause == 'estop':
+            return 'estop is still true' if self._estop else None
+        if cause == 'command_watchdog':
+            arrival = self._cmd_arrival_s
+            timeout = float(self.values['watchdog.command_timeout_s'])
+            if arrival is None or now - arrival > timeout:
+                return 'actuator_command still stale'
+            return None
+        if cause == 'bad_command':
+            cmd = self._cmd
+            return ('the latest actuator_command is still non-finite'
+                    if cmd is not None and not math.isfinite(cmd.motor_torque) else None)
+        if cause == 'bus_off':
+            last = self.bus.last_busoff_s
+            return 'bus-off error frames still arriving' if last is not None and \
+                now - last < 0.25 else None
+        if cause.startswith('imu'):
+            problem = self._imu_problem(now)
+            return problem[1] if problem is not None else None
+        if cause == 'drive':
+            hb = drive.last_heartbeat_age_s
+            if hb is None or hb > self.cfg.epos.heartbeat_consumer_time_s:
+                return 'no heartbeat from the drive' + (f' for {hb:.3f} s' if hb else '')
+            return None
+        return None
+
+    def _reopen_imu(self) -> None:
+        imu = self.imu
+        assert imu is not None
+        port = self.sim.razor_port if self.sim is not None else imu.config.port
+        imu.close()
+        self.imu = RazorImu(dataclasses.replace(imu.config, port=port))
+        self.imu.open()
+        deadline = time.monotonic() + 3 * self.cfg.razor.stale_after_s + 0.2
+        while time.monotonic() < deadline:
+            if self.imu.poll():
+                return
+            time.sleep(0.002)
+
+    def _on_reset(self, request: ResetFault.Request, response: ResetFault.Response
+                  ) -> ResetFault.Response:
+        reason = request.reason or '(no reason given)'
+        with self._io:
+            now = time.monotonic()
+            if not self.faults:
+                response.success, response.message = True, 'no fault latched'
+                return response
+            imu = self.imu
+            assert imu is not None and self.drive is not None
+            if any(k.startswith('imu') for k in self.faults) and not imu.connected:
+                self._reopen_imu()
+                now = time.monotonic()
+            self._check_causes(now)
+            persisting = {c: self._persisting(c, now) for c in self.faults}
+            persisting = {c: why for c, why in persisting.items() if why}
+            if persisting:
+                response.success = False
+                response.message = 'refused: cause persists: ' + '; '.join(
+                    f'{c}: {why}' for c, why in persisting.items())
+                self.get_logger().warning(f'reset_fault ({reason}) {response.message}')
+                return response
+            drive = self.drive
+            if drive.fault is not None or not drive.enabled:
+                try:
+                    drive.fault_reset()
+                    drive.enable()
+                except EposError as exc:
+                    response.success = False
+                    response.message = f'refused: drive reset failed: {exc}'
+                    self.get_logger().warning(f'reset_fault ({reason}) {response.message}')
+                    return response
+            cleared = ', '.join(self.faults)
+            self.faults.clear()
+            self._faults_changed = True
+            self._imu_bad_seen = 0
+            c = self.imu.counters  # type: ignore[union-attr]
+            self._imu_bad_seen = c.garbage + c.partial + c.nan + c.out_of_range + c.jump
+            response.success, response.message = True, f'cleared: {cleared}'
+            self.get_logger().info(f'reset_fault ({reason}): {response.message}')
+            return response
+
+    def _on_inject(self, request: ResetFault.Request, response: ResetFault.Response
+                   ) -> ResetFault.Response:
+        assert self.sim is not None
+        try:
+            response.message = self.sim.inject(request.reason)
+            response.success = True
+        except ValueError as exc:
+            response.success, response.message = False, str(exc)
+        self.get_logger().warning(f'sim/inject {request.reason!r}: {response.message}')
+        return response
+
+    # -- shutdown ---------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Stop the loop, then the orderly disable: current 0, brake per policy, Shutdown,
+        heartbeat consumer off, NMT pre-operational; IMU and simulated devices closed."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+        with self._io:
+            self._close_devices()
+        self.get_logger().info('orderly shutdown: drive disabled, brake '
+                               f'{self.values["brake.safe_state_policy"]}d')
+        path = str(self.values['stats_path'])
+        if path:
+            stats = timing_stats(self._tick_wall, [], int(round(self.period_s * 1e9)))
+            stats['loop_missed_periods'] = self._missed
+            stats['faults'] = dict(self.faults)
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text(json.dumps(stats, indent=2))
+
+
+def main(args: list[str] | None = None) -> int:
+    try:
+        return main_for(HardwareBridgeNode, NODE_NAME, __doc__, args)
+    except DeviceStartError as exc:
+        print(f'[{NODE_NAME}] error: device start failed: {exc}', file=sys.stderr, flush=True)
+        return 1
+
+
+
+if __name__ == '__main__':
+    sys.exit(main())
