@@ -328,6 +328,7 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
     n = len(rows)
     cols: dict[str, np.ndarray] = {c: np.full(n, np.nan) for c in LOG_COLUMNS}
     cols['t_s'] = k * period
+    cols['cycle_index'] = np.full(n, -1.0)  # rows before the first reference: no cycle
     ic = np.array([idx_cmd[r] for r in rows], dtype=np.int64)
     ij = np.array([idx_js[r] for r in rows], dtype=np.int64)
 
