@@ -88,7 +88,7 @@ def child_env(base: dict[str, str] | None = None) -> dict[str, str]:
 def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, str],
                  stats_path: Path | None = None) -> dict:
     """The --params-file of a run: the scenario for every node, plus per-node settings."""
-    from ..nodes.common import nest, scenario_to_values
+    from ..nodes.common import LOCKSTEP_DEPTH, nest, scenario_to_values
     lockstep = mode == 'lockstep'
     shared = scenario_to_values(scenario)
     shared['use_sim_time'] = lockstep
@@ -116,7 +116,8 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     recorder = {'output_path': str(mcap), 'topics': list(topics), 'types': list(topics.values()),
                 'use_sim_time': lockstep, 'metadata_json': json.dumps(meta, sort_keys=True,
                                                                        default=str),
-                'overwrite': True, 'discovery_timeout_s': 3.0}
+                'overwrite': True, 'discovery_timeout_s': 3.0,
+                'qos_depth': LOCKSTEP_DEPTH if lockstep else 1000}
     # Real time on a loaded machine: a late sample must not drop a stance load (brake held).
     controller = {'fault_brake': 'release' if lockstep else 'hold'}
     return {'/**': {'ros__parameters': nest(shared)},

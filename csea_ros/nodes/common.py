@@ -56,6 +56,11 @@ _UNIT_HINTS = (('_nm_per_rad', 'N m/rad'), ('_nm_s_per_rad', 'N m s/rad'), ('_kg
 
 # -- QoS ---------------------------------------------------------------------------------------
 
+# Publisher history in lockstep: a reliable keep-last writer overwrites samples a slow reader
+# (the recorder, stalled by a loaded machine or a chunk flush) has not acknowledged yet; 5000
+# samples = 5 s at 1 kHz of slack.  The runner gives the recorder the same reader depth.
+LOCKSTEP_DEPTH = 5000
+
 def reliable(depth: int = 100) -> QoSProfile:
     """Reliable keep-last: commands, phase events, and every topic in lockstep (nothing may be
     dropped there; keep-last rather than keep-all because RELIABLE+KEEP_ALL raises on overload)."""
@@ -93,7 +98,7 @@ class StampMatcher:
     stamp are present (lockstep: the controller steps only on joint_states, ground_contact and
     reference of the same sample time, whatever order DDS delivers them in)."""
 
-    def __init__(self, names: Iterable[str], keep: int = 64) -> None:
+    def __init__(self, names: Iterable[str], keep: int = LOCKSTEP_DEPTH) -> None:
         self.names = tuple(names)
         self.keep = keep
         self.data: dict[str, dict[int, Any]] = {n: {} for n in self.names}

@@ -14,8 +14,8 @@ Parameters (``detector.*``, validated by :class:`~csea_ros.model.gait_phase.Gait
 ``initial_cycle_period_s``, ``min_cycle_period_s``, ``max_cycle_period_s`` and
 ``extension_velocity_rad_per_s``, all settable at runtime (the detector keeps its state).
 
-QoS: inputs reliable keep-last 100 in lockstep, best-effort keep-last-1 in real time; output
-reliable keep-last 100 (phase events must not be lost).
+QoS: inputs reliable keep-last 5000 in lockstep, best-effort keep-last-1 in real time; output
+reliable keep-last 100, lockstep 5000 (phase events must not be lost).
 """
 from __future__ import annotations
 
@@ -29,6 +29,7 @@ from sensor_msgs.msg import JointState
 
 from ..model.gait_phase import GaitPhaseDetector, GaitPhaseParams
 from .common import (
+    LOCKSTEP_DEPTH,
     ModelParameters,
     ReadyMarker,
     StampMatcher,
@@ -57,8 +58,9 @@ class GaitPhaseNode(Node):
         self.detector = GaitPhaseDetector(self.params.model)
         self.matcher = StampMatcher(('joint_states', 'ground_contact'))
         self.contact: GroundContact | None = None
-        qos = reliable(100) if self.lockstep else latest_only()
-        self.pub = self.create_publisher(GaitPhase, 'gait_phase', reliable(100))
+        qos = reliable(LOCKSTEP_DEPTH) if self.lockstep else latest_only()
+        self.pub = self.create_publisher(GaitPhase, 'gait_phase',
+                                         reliable(LOCKSTEP_DEPTH if self.lockstep else 100))
         subs = {'joint_states': self.create_subscription(JointState, 'joint_states',
                                                          self._on_state, qos),
                 'ground_contact': self.create_subscription(GroundContact, 'ground_contact',

@@ -31,8 +31,10 @@ cannot tell them apart; publishers reliable keep-last 100):
   (ERROR with the reasons while latched), ``drive`` (state, EMCY / fault names, heartbeat age,
   bus load estimate, frames/s, missed feedback), ``imu`` (rate, sample age, staleness, parser
   counters), ``brake`` (policy, commanded, confirmed by the drive's output read-back) and
-  ``watchdog`` (command age); every ``1 / diagnostics_rate_hz`` (0 = every control period) and at
-  once when the safe state changes;
+  ``watchdog`` (command age); every ``1 / diagnostics_rate_hz`` (default 10 Hz: five statuses
+  with ~40 key/values cost about as much as the rest of a 1 kHz period in Python; ROS tools
+  expect ~1 Hz) and AT ONCE, in the same period, when the safe state changes; 0 = every
+  control period;
 * with ``publish_ground_contact``: ``ground_contact`` (csea_msgs/GroundContact), the scenario's
   contact with simulated devices, else ``false`` (the test bench has no foot);
 * with simulated devices: ``sim/ground_truth`` (std_msgs/Float64MultiArray, the fields of
@@ -224,8 +226,8 @@ PARAMS: tuple[Param, ...] = (
        '(N m/rad, measured, section 7.3)', 1.0, 1e5),
     _p('publish_ground_contact', False, 'publish ground_contact (simulated: the scenario, '
        'else false)'),
-    _p('diagnostics_rate_hz', 0.0, '/diagnostics rate (Hz); 0 = every control period', 0.0,
-       5000.0),
+    _p('diagnostics_rate_hz', 10.0, '/diagnostics rate (Hz), plus at once on every change of '
+       'the safe state; 0 = every control period', 0.0, 5000.0),
     _p('stats_path', '', 'write timing statistics (JSON) here at exit; empty: none'),
     _p('simulated_devices', False, 'start SimEpos (plant model shaft) and SimRazor in this '
        'process, on the virtual CAN channel and a pty'),

@@ -35,9 +35,9 @@ compensation, the FSM triggers (``params.controller.fsm.*``) and the age limits;
 and the filter states.
 
 Topics (relative): subscribes ``joint_states``, ``ground_contact``, ``reference`` (lockstep:
-reliable keep-last 100; real time: best-effort keep-last-1, the newest sample only) and
+reliable keep-last 5000; real time: best-effort keep-last-1, the newest sample only) and
 ``estop`` (std_msgs/Bool, reliable); publishes ``actuator_command`` (torque and brake in one
-message; reliable keep-last 100) and ``controller_state`` (reliable keep-last 100).  Both are
+message) and ``controller_state``, reliable keep-last 100 (lockstep 5000).  Both are
 stamped with the stamp of the joint-state sample they answer (in lockstep = the time they were
 computed), which makes the sensor-to-command latency measurable at the plant.
 """
@@ -60,6 +60,7 @@ from ..model.fsm import FsmState
 from ..model.latency import advance_reference, is_stale, reference_is_finite, sample_age_s
 from ..model.params import ParameterError, SystemParams, system_from_mapping
 from .common import (
+    LOCKSTEP_DEPTH,
     ModelParameters,
     ReadyMarker,
     StampMatcher,
@@ -123,9 +124,11 @@ class ImpedanceControllerNode(Node):
         self.answered: dict[int, tuple[ActuatorCommand, ControllerState]] = {}
         self.last_stepped_ns = -1
         self.last_output_ns = 0
-        qos_in = reliable(100) if self.lockstep else latest_only()
-        self.pub_cmd = self.create_publisher(ActuatorCommand, 'actuator_command', reliable(100))
-        self.pub_state = self.create_publisher(ControllerState, 'controller_state', reliable(100))
+        qos_in = reliable(LOCKSTEP_DEPTH) if self.lockstep else latest_only()
+        depth = LOCKSTEP_DEPTH if self.lockstep else 100
+        self.pub_cmd = self.create_publisher(ActuatorCommand, 'actuator_command', reliable(depth))
+        self.pub_state = self.create_publisher(ControllerState, 'controller_state',
+                                               reliable(depth))
         subs = {
             'joint_states': self.create_subscription(JointState, 'joint_states', self._on_state,
                                                      qos_in),

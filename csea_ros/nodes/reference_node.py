@@ -28,9 +28,10 @@ Runtime-settable (validated by the model; the trajectory is rebuilt, time keeps 
 ``cycle_period_s`` in the message is 0 for a non-periodic reference (hold);
 ``ground_contact_expected`` is the scenario's contact signal at that time.
 
-QoS: ``reference`` reliable keep-last 100 (the controller and the recorder need every sample in
-lockstep; in real time the controller subscribes best-effort keep-last-1).  ``/clock`` reliable
-keep-last 100 (every tick); ``joint_states`` (real time, first sample only) best-effort.
+QoS: ``reference`` reliable keep-last 100, lockstep 5000 (the controller and the recorder need
+every sample in lockstep; in real time the controller subscribes best-effort keep-last-1).
+``/clock`` reliable keep-last 100 (every tick); ``joint_states`` (real time, first sample only)
+best-effort.
 """
 from __future__ import annotations
 
@@ -48,6 +49,7 @@ from sensor_msgs.msg import JointState
 from ..model.scenario import Scenario
 from ..model.simulation import ground_contact_signal
 from .common import (
+    LOCKSTEP_DEPTH,
     ModelParameters,
     ReadyMarker,
     latest_only,
@@ -88,10 +90,12 @@ class ReferenceNode(Node):
         self._apply(self.params.model, {})
         self.period_ns = period_ns(self.scenario.params.controller.rate_hz)
         self.period_s = self.scenario.params.controller.period_s
-        self.pub = self.create_publisher(KneeReference, 'reference', reliable(100))
+        self.pub = self.create_publisher(KneeReference, 'reference', reliable(
+            LOCKSTEP_DEPTH if self.lockstep else 100))
         self.t0_ns: int | None = None
         if self.lockstep:
-            self.sub = self.create_subscription(ClockMsg, '/clock', self._on_clock, reliable(100))
+            self.sub = self.create_subscription(ClockMsg, '/clock', self._on_clock,
+                                                reliable(LOCKSTEP_DEPTH))
         else:
             self.sub = self.create_subscription(JointState, 'joint_states', self._on_state,
                                                 latest_only())

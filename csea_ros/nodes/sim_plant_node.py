@@ -27,8 +27,9 @@ Clock modes (``clock_mode``, read-only):
   = command arrival minus the stamp of the state it answers) are written to ``stats_path`` at exit
   (lockstep: loop wall time and real-time factor).
 
-Topics (relative names; QoS reliable keep-last 100 in both modes: the recorder and lockstep need
-every sample, a real-time consumer subscribes best-effort keep-last-1 and gets the newest):
+Topics (relative names; QoS reliable keep-last 100, lockstep 5000 (LOCKSTEP_DEPTH): the recorder
+and lockstep need every sample, a real-time consumer subscribes best-effort keep-last-1 and
+gets the newest):
 
 * ``joint_states`` (sensor_msgs/JointState): joints ``knee`` and ``actuator``; position (rad) and
   velocity (rad/s) as MEASURED by ``Sensors`` (encoder quantisation / ripple, IMU rate and noise;
@@ -66,6 +67,7 @@ from ..model.params import ParameterError
 from ..model.plant_io import axis_angle_quaternion, measured_efforts
 from ..model.simulation import RunSetup, diverged, prepare_run
 from .common import (
+    LOCKSTEP_DEPTH,
     READY_PREFIX,
     ModelParameters,
     main_for,
@@ -150,7 +152,7 @@ class SimPlantNode(Node):
         self._loop_start = 0.0
         self._loop_wall = 0.0
 
-        qos = reliable(100)
+        qos = reliable(LOCKSTEP_DEPTH if self.lockstep else 100)
         self.pub_js = self.create_publisher(JointState, 'joint_states', qos)
         self.pub_imu = self.create_publisher(Imu, 'imu', qos)
         self.pub_contact = self.create_publisher(GroundContact, 'ground_contact', qos)
