@@ -597,6 +597,12 @@ class EposDriver:
             return
         self._latch_fault(DriveFault('emcy', eod.emcy_name(emcy.code), emcy.code))
 
+    def report_fault(self, source: str, name: str, code: int | None = None) -> None:
+        """Latch a fault seen outside the driver (e.g. 'bus': CAN bus-off reported by the CAN
+        controller).  Like any fault: safe state (by the monitor thread), ``cycle()`` raises
+        until :meth:`fault_reset` and :meth:`enable`."""
+        self._latch_fault(DriveFault(source, name, code))
+
     def _latch_fault(self, fault: DriveFault) -> None:
         self.fault_history.append(fault)
         if self._fault is None:

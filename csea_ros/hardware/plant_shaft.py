@@ -63,6 +63,7 @@ class PlantShaft:
         self._time_s = 0.0
         self._applied_torque_nm = 0.0
         self._brake_engaged = False
+        self._sampled: tuple[int, PlantState] = (0, copy.copy(plant.state))
 
     @classmethod
     def from_setup(cls, setup: RunSetup) -> PlantShaft:
@@ -92,6 +93,7 @@ class PlantShaft:
                 t0 = self._time_s
                 t_next = t0 + dt_s
                 load0, load1 = self.load_at_time(t0), self.load_at_time(t_next)
+            self._sampled = (k, copy.copy(self.plant.state))
             self.plant.advance(dt_s, float(output_torque_nm), bool(brake_engaged), load0, load1)
             self._steps = k + 1
             self._time_s = t_next
@@ -142,6 +144,12 @@ class PlantShaft:
         """Brake command seen by the last advance."""
         with self._lock:
             return self._brake_engaged
+
+    def sampled(self) -> tuple[int, PlantState]:
+        """(k, state before advance k): the state the simulated drive sampled at its latest
+        SYNC (its TPDOs report it), i.e. the ground truth of the latest feedback."""
+        with self._lock:
+            return self._sampled
 
     def snapshot(self) -> tuple[int, PlantState]:
         """(steps, a copy of the plant state), consistent with each other."""

@@ -133,3 +133,15 @@ def test_through_simulated_epos_reproduces_plant_advance(channel: str, setup_sin
     finally:
         drive.close()
         sim.stop()
+
+
+def test_sampled_is_the_state_before_the_latest_advance(setup_sine) -> None:
+    shaft = PlantShaft.from_setup(setup_sine)
+    direct = setup_sine.make_plant()
+    assert shaft.sampled() == (0, direct.state)
+    for k in range(3):
+        shaft.advance(1.0, False, setup_sine.period_s)
+        k_s, state = shaft.sampled()
+        assert k_s == k and state == direct.state
+        direct.advance(setup_sine.period_s, 1.0, False, float(setup_sine.load[k]),
+                       float(setup_sine.load[k + 1]))

@@ -1,0 +1,337 @@
+"""hardware_bridge as a real process over DDS (loopback, a domain of its own) with its simulated
+devices (SimEpos with the plant model as shaft, SimRazor on a pty) in the same process.
+
+A test-side rclpy node (own context and domain) publishes ``actuator_command`` / ``estop``,
+subscribes ``joint_states`` / ``imu`` / ``/diagnostics`` and calls ``~/reset_fault`` and
+``~/sim/inject``.  Timeouts are generous (the machine shows ~80 ms stalls and is shared) but
+bounded.  One bridge process serves the closed-loop, watchdog and fault tests (in file order);
+the invalid-parameter tests start their own short-lived processes.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+from helpers_nodes import REPO, domain_id, node_env, stop
+
+pytestmark = [pytest.mark.ros]
+
+rclpy = pytest.importorskip('rclpy')
+from csea_msgs.msg import ActuatorCommand  # noqa: E402
+from csea_msgs.srv import ResetFault  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_msgs.msg import Bool  # noqa: E402
+
+from csea_ros.hardware.units import DriveScaling  # noqa: E402
+from csea_ros.model.plant_io import quaternion_angle  # noqa: E402
+from csea_ros.nodes.common import reliable  # noqa: E402
+
+MODULE = 'csea_ros.nodes.hardware_bridge_node'
+K_S = 269.95
+COMMAND_TIMEOUT_S = 0.3
+BRIDGE_ARGS = {
+    'simulated_devices': 'true', 'can.interface': 'virtual', 'sim.scenario': 'bench_hold',
+    'publish_ground_contact': 'true', 'spring_stiffness_nm_per_rad': str(K_S),
+    'watchdog.command_timeout_s': str(COMMAND_TIMEOUT_S), 'watchdog.imu_stale_s': '0.3',
+    'watchdog.heartbeat_timeout_s': '0.5', 'can.feedback_timeout_s': '0.1',
+    'can.max_missed_feedback': '20', 'diagnostics_rate_hz': '20.0',
+}
+
+
+def bridge_cmd(args: dict[str, str]) -> list[str]:
+    out = [sys.executable, '-m', MODULE, '--ros-args']
+    for k, v in args.items():
+        out += ['-p', f'{k}:={v}']
+    return out
+
+
+def wait_for(cond: Callable[[], Any], timeout: float, what: str) -> Any:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.01)
+    raise AssertionError(f'timeout ({timeout} s) waiting for {what}')
+
+
+class Probe:
+    """Test-side node: publishes commands at ~200 Hz while ``sending``, records the outputs."""
+
+    def __init__(self, domain: int) -> None:
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node('bridge_probe', context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.lock = threading.Lock()
+        self.js: list[JointState] = []
+        self.imu: list[Imu] = []
+        self.diag: list[tuple[float, DiagnosticArray]] = []
+        self.torque = 0.0
+        self.brake = False
+        self.sending = False
+        self.node.create_subscription(JointState, 'joint_states', self._on_js, reliable(100))
+        self.node.create_subscription(Imu, 'imu', self._on_imu, reliable(100))
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag,
+                                      reliable(10))
+        self.pub = self.node.create_publisher(ActuatorCommand, 'actuator_command', reliable(100))
+        self.pub_estop = self.node.create_publisher(Bool, 'estop', reliable(10))
+        self.reset = self.node.create_client(ResetFault, '/hardware_bridge/reset_fault')
+        self.inject_client = self.node.create_client(ResetFault, '/hardware_bridge/sim/inject')
+        self._run = True
+        self.spinner = threading.Thread(target=self._spin, daemon=True)
+        self.spinner.start()
+        self.sender = threading.Thread(target=self._send, daemon=True)
+        self.sender.start()
+
+    def _spin(self) -> None:
+        while self._run:
+            self.ex.spin_once(timeout_sec=0.02)
+
+    def _send(self) -> None:
+        while self._run:
+            if self.sending:
+                msg = ActuatorCommand()
+                msg.header.stamp = self.node.get_clock().now().to_msg()
+                msg.motor_torque = self.torque
+                msg.brake_engage = self.brake
+                msg.mode = ActuatorCommand.MODE_IMPEDANCE
+                self.pub.publish(msg)
+            time.sleep(0.005)
+
+    def _on_js(self, msg: JointState) -> None:
+        with self.lock:
+            self.js.append(msg)
+            del self.js[:-2000]
+
+    def _on_imu(self, msg: Imu) -> None:
+        with self.lock:
+            self.imu.append(msg)
+            del self.imu[:-200]
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        with self.lock:
+            self.diag.append((time.monotonic(), msg))
+            del self.diag[:-500]
+
+    def latest_js(self) -> JointState | None:
+        with self.lock:
+            return self.js[-1] if self.js else None
+
+    def status(self, name: str, since: float = 0.0) -> DiagnosticStatus | None:
+        with self.lock:
+            for t, arr in reversed(self.diag):
+                if t < since:
+                    return None
+                for st in arr.status:
+                    if st.name == f'hardware_bridge: {name}':
+                        return st
+        return None
+
+    def call(self, client: Any, text: str, timeout: float = 10.0) -> ResetFault.Response:
+        assert client.wait_for_service(timeout_sec=timeout), 'service not available'
+        req = ResetFault.Request()
+        req.reason = text
+        fut = client.call_async(req)
+        wait_for(fut.done, timeout, f'service answer to {text!r}')
+        return fut.result()
+
+    def close(self) -> None:
+        self._run = False
+        self.sender.join(2)
+        self.spinner.join(2)
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+@pytest.fixture(scope='module')
+def bridge() -> Iterator[tuple[subprocess.Popen, Probe]]:
+    domain = domain_id()
+    args = dict(BRIDGE_ARGS, **{'can.channel': f'bridge-test-{os.getpid()}'})
+    proc = subprocess.Popen(bridge_cmd(args), env=node_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                            cwd=REPO)
+    probe = Probe(domain)
+    try:
+        wait_for(lambda: proc.poll() is not None or probe.latest_js() is not None, 30.0,
+                 'the first joint_states of the bridge')
+        assert proc.poll() is None, proc.communicate(timeout=5)[0]
+        yield proc, probe
+    finally:
+        probe.sending = False
+        probe.close()
+        if proc.poll() is None:
+            rc, out, _ = stop(proc, timeout=15)
+            bridge.output = out  # type: ignore[attr-defined]
+            bridge.rc = rc  # type: ignore[attr-defined]
+
+
+def _running(probe: Probe, torque: float = 0.0) -> None:
+    """Commands flowing and no fault latched (resetting what earlier tests left)."""
+    probe.torque, probe.brake, probe.sending = torque, False, True
+    time.sleep(0.2)
+    st = probe.status('safe state')
+    if st is not None and st.level == DiagnosticStatus.ERROR:
+        resp = probe.call(probe.reset, 'test set-up')
+        assert resp.success, resp.message
+    wait_for(lambda: (s := probe.status('safe state', time.monotonic() - 0.2)) is not None
+             and s.level == DiagnosticStatus.OK, 5.0, 'an OK safe-state status')
+
+
+def test_closed_loop_commands_to_can_to_plant_to_joint_states(bridge) -> None:
+    proc, probe = bridge
+    _running(probe, torque=3.0)
+    time.sleep(0.5)
+    scaling = DriveScaling()
+    applied = scaling.current_ma_to_output_torque_nm(scaling.output_torque_nm_to_setpoint_ma(3.0))
+    js = wait_for(lambda: (m := probe.latest_js()) is not None and m.effort[1] != 0.0 and m,
+                  5.0, 'joint_states with the commanded torque')
+    assert list(js.name) == ['knee', 'actuator']
+    knee, act = js.position
+    # actuator effort = the drive's current actual (mA) in N m at the gear output
+    assert js.effort[1] == pytest.approx(applied, abs=1e-12)
+    # actuator angle = integer quadcounts x 2 pi / (4 x 1000 x 160)
+    counts = act / scaling.output_rad_per_quadcount
+    assert abs(counts - round(counts)) < 1e-6
+    # knee effort = k_s (theta_a - theta_knee) from the published angles
+    assert js.effort[0] == pytest.approx(K_S * (act - knee), rel=1e-9, abs=1e-9)
+    # the pendulum on the spring moves with a positive torque (bench_hold starts at rest)
+    first = probe.js[0].position[1]
+    assert act > first + 100 * scaling.output_rad_per_quadcount
+    # IMU: rotation about +y by the knee angle, like sim_plant
+    with probe.lock:
+        imu = probe.imu[-1]
+    q = (imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w)
+    assert abs(quaternion_angle(q) - knee) < 0.05
+    assert imu.header.frame_id == 'knee' and imu.linear_acceleration_covariance[0] == -1.0
+    # about the control rate (1 kHz), generous for a loaded machine
+    with probe.lock:
+        stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in probe.js[-400:]]
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert rate > 300, rate
+    # brake command reaches the drive's digital output (read back in TPDO2)
+    probe.torque, probe.brake = 0.0, True
+    wait_for(lambda: (s := probe.status('brake', time.monotonic() - 0.1)) is not None
+             and dict((kv.key, kv.value) for kv in s.values)['reported_engaged'] == 'True',
+             5.0, 'brake reported engaged')
+    probe.brake = False
+    drive = probe.status('drive')
+    values = {kv.key: kv.value for kv in drive.values}
+    assert values['state'] == 'operation enabled' or 'enabled' in values['state'].lower()
+    assert float(values['bus_load_estimate']) > 0.0
+
+
+def test_watchdog_safe_state_then_reset(bridge) -> None:
+    proc, probe = bridge
+    _running(probe, torque=2.0)
+    probe.sending = False
+    t0 = time.monotonic()
+    st = wait_for(lambda: (s := probe.status('safe state', t0)) is not None
+                  and s.level == DiagnosticStatus.ERROR and s, COMMAND_TIMEOUT_S + 1.5,
+                  'the watchdog ERROR')
+    assert 'command_watchdog' in st.message and 'no actuator_command' in st.message
+    elapsed = time.monotonic() - t0
+    assert elapsed >= COMMAND_TIMEOUT_S * 0.9
+    # current zero in the safe state
+    wait_for(lambda: (m := probe.latest_js()) is not None and m.effort[1] == 0.0, 2.0,
+             'zero actuator effort')
+    resp = probe.call(probe.reset, 'test: still no commands')
+    assert not resp.success and 'command_watchdog' in resp.message and 'persists' in resp.message
+    probe.sending = True
+    time.sleep(0.2)
+    resp = probe.call(probe.reset, 'test: commands are back')
+    assert resp.success, resp.message
+    wait_for(lambda: (m := probe.latest_js()) is not None and m.effort[1] != 0.0, 3.0,
+             'torque applied again after the reset')
+
+
+@pytest.mark.parametrize('inject, expect', [
+    ('overcurrent', 'over-current'),
+    ('heartbeat_loss', 'heartbeat'),
+    ('imu_garbage', 'IMU sends no valid frame'),
+    ('imu_unplug', 'IMU disconnected'),
+    ('bus_off', 'bus-off'),
+])
+def test_injected_fault_safe_state_refused_then_accepted(bridge, inject: str,
+                                                         expect: str) -> None:
+    proc, probe = bridge
+    _running(probe, torque=1.0)
+    t0 = time.monotonic()
+    resp = probe.call(probe.inject_client, inject)
+    assert resp.success, resp.message
+    st = wait_for(lambda: (s := probe.status('safe state', t0)) is not None
+                  and s.level == DiagnosticStatus.ERROR and expect in s.message and s, 5.0,
+                  f'ERROR diagnostic naming {expect!r}')
+    assert 'SAFE STATE' in st.message
+    time.sleep(0.3)
+    resp = probe.call(probe.reset, f'test: {inject} still present')
+    assert not resp.success and 'refused' in resp.message, resp.message
+    assert probe.call(probe.inject_client, 'clear').success
+    time.sleep(0.8)  # heartbeats / IMU frames / quiet bus return
+    resp = probe.call(probe.reset, f'test: {inject} cleared')
+    assert resp.success, resp.message
+    wait_for(lambda: (s := probe.status('safe state', time.monotonic() - 0.1)) is not None
+             and s.level == DiagnosticStatus.OK, 5.0, 'OK after the reset')
+    wait_for(lambda: (m := probe.latest_js()) is not None and m.effort[1] != 0.0, 5.0,
+             'torque applied again')
+
+
+def test_estop_latches_and_reset_needs_estop_false(bridge) -> None:
+    proc, probe = bridge
+    _running(probe, torque=1.0)
+    t0 = time.monotonic()
+    probe.pub_estop.publish(Bool(data=True))
+    wait_for(lambda: (s := probe.status('safe state', t0)) is not None
+             and 'estop' in s.message, 5.0, 'estop diagnostic')
+    assert not probe.call(probe.reset, 'estop still on').success
+    probe.pub_estop.publish(Bool(data=False))
+    time.sleep(0.2)
+    assert probe.call(probe.reset, 'estop off').success
+
+
+def test_sigint_disables_the_drive_in_order(bridge) -> None:
+    proc, probe = bridge
+    probe.sending = False
+    rc, out, _ = stop(proc, timeout=15)
+    assert rc == 0, out[-3000:]
+    assert 'orderly shutdown' in out
+    assert 'NMT pre-operational sent' in out and 'controlword Shutdown 0x06: ok' in out
+
+
+@pytest.mark.parametrize('override, message', [
+    ({'brake.safe_state_policy': 'clamp'}, 'brake.safe_state_policy'),
+    ({'imu.sign': '0'}, 'imu.sign'),
+    ({'can.node_id': '200'}, 'can.node_id'),
+    ({'can.bitrate': '300000'}, 'can.bitrate'),
+    ({'simulated_devices': 'false'}, "can.interface 'virtual'"),
+    ({'sim.scenario': 'no_such_scenario'}, 'scenario not found'),
+    ({'watchdog.command_timeout_s': 'nan'}, 'watchdog.command_timeout_s'),
+])
+def test_invalid_parameters_exit_with_a_clear_error(override: dict[str, str],
+                                                    message: str) -> None:
+    args = dict(BRIDGE_ARGS, **{'can.channel': f'bad-{os.getpid()}'}, **override)
+    r = subprocess.run(bridge_cmd(args), env=node_env(domain_id()), capture_output=True,
+                       text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert message in r.stderr, r.stderr
+    assert 'bring-up' not in (r.stdout + r.stderr) and 'hardware bridge at' not in r.stderr
+
+
+def test_missing_can_device_exits_1_without_enabling() -> None:
+    args = dict(BRIDGE_ARGS, **{'simulated_devices': 'false', 'can.interface': 'socketcan',
+                                'can.channel': 'nosuchcan0', 'serial.port': '/dev/nonexistent'})
+    r = subprocess.run(bridge_cmd(args), env=node_env(domain_id()), capture_output=True,
+                       text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert 'device start failed' in r.stderr and '/dev/nonexistent' in r.stderr
