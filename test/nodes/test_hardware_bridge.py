@@ -335,3 +335,49 @@ def test_missing_can_device_exits_1_without_enabling() -> None:
                        text=True, timeout=60, cwd=REPO)
     assert r.returncode == 1, r.stdout + r.stderr
     assert 'device start failed' in r.stderr and '/dev/nonexistent' in r.stderr
+
+
+def test_rig_params_file_is_complete_and_valid() -> None:
+    """config/nodes/hardware_bridge.yaml: every key is a parameter of the node and the set
+    validates (socketcan can0, /dev/ttyUSB0 at 57600)."""
+    import yaml
+
+    from csea_ros.nodes.hardware_bridge_node import PARAMS, BridgeConfig
+
+    doc = yaml.safe_load((REPO / 'config' / 'nodes' / 'hardware_bridge.yaml').read_text())
+    flat: dict[str, Any] = {}
+
+    def walk(prefix: str, node: Any) -> None:
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(f'{prefix}.{k}' if prefix else k, v)
+        else:
+            flat[prefix] = node
+    walk('', doc['/**']['ros__parameters'])
+    known = {p.name: p for p in PARAMS}
+    assert set(flat) <= set(known), set(flat) - set(known)
+    for name, value in flat.items():
+        assert type(value) is type(known[name].default), name  # ROS parameters are typed
+    values = {p.name: p.default for p in PARAMS}
+    values.update(flat)
+    cfg = BridgeConfig.from_values(values)
+    assert (cfg.epos.interface, cfg.epos.channel, cfg.razor.port, cfg.razor.baudrate) == \
+        ('socketcan', 'can0', '/dev/ttyUSB0', 57600)
+
+
+def test_runner_parameters_for_the_bridge_scenarios() -> None:
+    from csea_ros.nodes.hardware_bridge_node import (
+        PARAMS,
+        load_bridge_scenario,
+        runner_parameters,
+        scenario_plant,
+    )
+
+    for name in ('bench_sine_bridge', 'bench_gait_bridge'):
+        assert scenario_plant(name) == 'bridge'
+        sc = load_bridge_scenario(name, [('cycles', 2)])
+        p = runner_parameters(sc)
+        assert p['simulated_devices'] is True and p['sim.scenario'] == ''
+        assert p['sim.duration_s'] == sc.run_duration_s
+        assert set(p) - {'use_sim_time'} <= {q.name for q in PARAMS}
+    assert scenario_plant('bench_sine') == 'sim_plant'
