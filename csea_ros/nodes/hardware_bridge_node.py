@@ -1089,6 +1089,10 @@ class HardwareBridgeNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    # The loop waits on CAN notifier threads every period: a shorter GIL switch interval than
+    # the default 5 ms cuts the hand-over time (measured: 490 -> 680 SYNC/s on a loaded 2-core
+    # machine, benchmarks/bench_bridge.py).
+    sys.setswitchinterval(0.0005)
     try:
         return main_for(HardwareBridgeNode, NODE_NAME, __doc__, args)
     except DeviceStartError as exc:
