@@ -249,11 +249,10 @@ def write_run_mcap(log: RunLog, path: str | Path, *, topics: list[str] | None = 
         for t in chosen:
             full = t if t.startswith('/') else '/' + t
             rec.add_topic(full, enc[t][0])
-            rows = enc[t][1]
-            payloads.append((full, [rows[i].tobytes() for i in range(n)]))
+            payloads.append((full, enc[t][1]))
         write = rec.write
         for i in range(n):
             stamp = ns[i]
             for full, rows in payloads:
-                write(full, rows[i], stamp, stamp)
+                write(full, rows[i].data, stamp, stamp)
     return Path(path)
