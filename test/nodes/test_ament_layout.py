@@ -45,8 +45,8 @@ def test_ament_index_layout() -> None:
     assert (prefix / 'share' / 'csea_ros' / 'package.xml').is_file()
     lib = prefix / 'lib' / 'csea_ros'
     executables = {p.name for p in lib.iterdir() if p.is_file() and os.access(p, os.X_OK)}
-    documented = set(_documented())
-    assert NODES | TOOLS == documented
+    documented = set(_documented())  # setup.py's EXECUTABLES: the one table of executables
+    assert NODES | TOOLS <= documented  # other engineers' nodes (hardware_bridge, ...) too
     assert executables == documented
 
 
