@@ -26,7 +26,7 @@ from __future__ import annotations
 import copy
 import math
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -44,10 +44,18 @@ class PlantShaft:
         plant: the plant, already in its initial state (``RunSetup.make_plant()``).
         load_nm: load torque per sample ``k period_s`` (``RunSetup.load``); empty = no load.
         period_s: the sample spacing of ``load_nm`` (the control period of the run).
+        clock: None (default, lockstep): each advance integrates the ``dt_s`` the drive asks
+            for.  A monotonic clock (real-time stand-in for hardware): each advance integrates
+            the time elapsed on that clock since the previous one (at most ``max_gap_s``, in
+            chunks of at most ``period_s``), so a late SYNC holds the torque longer, as on a
+            real bench, and the plant keeps wall time with the rest of the graph.
+        max_gap_s: cap of one real-time advance (a stalled process does not integrate
+            seconds at once).
     """
 
     def __init__(self, plant: Plant, load_nm: Sequence[float] | np.ndarray,
-                 period_s: float) -> None:
+                 period_s: float, clock: Callable[[], float] | None = None,
+                 max_gap_s: float = 0.1) -> None:
         if not (isinstance(period_s, (int, float)) and math.isfinite(period_s)
                 and period_s > 0):
             raise ValueError(f'period_s must be positive and finite, got {period_s!r}')
@@ -58,6 +66,9 @@ class PlantShaft:
         self.period_s = float(period_s)
         self._load = load if load.size else np.zeros(1)
         self._times = np.arange(self._load.size) * self.period_s
+        self._clock = clock
+        self._last_clock: float | None = None
+        self.max_gap_s = float(max_gap_s)
         self._lock = threading.Lock()
         self._steps = 0
         self._time_s = 0.0
@@ -66,9 +77,9 @@ class PlantShaft:
         self._sampled: tuple[int, PlantState] = (0, copy.copy(plant.state))
 
     @classmethod
-    def from_setup(cls, setup: RunSetup) -> PlantShaft:
+    def from_setup(cls, setup: RunSetup, clock: Callable[[], float] | None = None) -> PlantShaft:
         """The plant of a run (initial state of the scenario) with the run's load samples."""
-        return cls(setup.make_plant(), setup.load, setup.period_s)
+        return cls(setup.make_plant(), setup.load, setup.period_s, clock)
 
     # ------------------------------------------------------------------ load
     def load_at_step(self, k: int) -> float:
@@ -84,6 +95,8 @@ class PlantShaft:
         """One advance of ``dt_s`` with the motor torque at the gear output held (ZOH)."""
         if not dt_s > 0:
             raise ValueError(f'dt_s must be > 0, got {dt_s!r}')
+        if self._clock is not None:
+            return self._advance_realtime(output_torque_nm, brake_engaged, dt_s)
         with self._lock:
             k = self._steps
             if abs(dt_s - self.period_s) <= _PERIOD_RTOL * self.period_s:
@@ -99,6 +112,26 @@ class PlantShaft:
             self._time_s = t_next
             self._applied_torque_nm = float(output_torque_nm)
             self._brake_engaged = bool(brake_engaged)
+
+    def _advance_realtime(self, torque: float, brake: bool, dt_s: float) -> None:
+        assert self._clock is not None
+        now = self._clock()
+        with self._lock:
+            dt = dt_s if self._last_clock is None else now - self._last_clock
+            self._last_clock = now
+            dt = min(max(dt, 0.0), self.max_gap_s)
+            k = int(round(self._time_s / self.period_s))
+            self._sampled = (k, copy.copy(self.plant.state))
+            n = max(1, math.ceil(dt / self.period_s - 1e-9))
+            h = dt / n
+            for _ in range(n if dt > 0 else 0):
+                t0 = self._time_s
+                self.plant.advance(h, float(torque), bool(brake), self.load_at_time(t0),
+                                   self.load_at_time(t0 + h))
+                self._time_s = t0 + h
+            self._steps += 1
+            self._applied_torque_nm = float(torque)
+            self._brake_engaged = bool(brake)
 
     @property
     def actuator_angle_rad(self) -> float:

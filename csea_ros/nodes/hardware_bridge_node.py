@@ -71,8 +71,10 @@ streaming the plant's knee angle run IN THIS PROCESS (python-can's virtual bus o
 of one process); the drivers still exchange real CAN frames and real pty bytes with them.  The
 scenario is ``sim.scenario`` (+ ``sim.set`` key=value list) or, when that is empty, the dotted
 ``params.*`` / ``reference.*`` / ``scenario.*`` parameters (what ``csea-run`` writes for
-``sim_plant``, see :func:`runner_parameters`).  ``sim.duration_s`` > 0 ends the run (exit 0)
-after that much simulated time.  Fault injection for tests: the service ``~/sim/inject``
+``sim_plant``, see :func:`runner_parameters`).  The plant integrates the wall time between two
+SYNCs (:class:`PlantShaft` with a clock: a late period holds the torque longer, as on the bench,
+and the plant keeps time with the reference node); ``sim.duration_s`` > 0 ends the run (exit 0)
+after that much plant time.  Fault injection for tests: the service ``~/sim/inject``
 (csea_msgs/srv/ResetFault; the request's ``reason`` is the command): ``overcurrent`` (EMCY
 0x2310, persists until cleared), ``emcy:0xCODE`` (one shot), ``heartbeat_loss``,
 ``imu_garbage`` (bytes that never form a frame, as a baud mismatch), ``imu_unplug``,
@@ -402,7 +404,9 @@ class SimulatedDevices:
         self.setup = setup
         self.cfg = cfg
         sc = setup.scenario
-        self.shaft = PlantShaft.from_setup(setup)
+        # real time: the plant integrates the wall time between SYNCs (a late period holds the
+        # torque longer, as on the bench) and so keeps time with the reference node
+        self.shaft = PlantShaft.from_setup(setup, clock=time.monotonic)
         period = 1.0 / float(cfg.values['control_rate_hz'])
         # the physical truth of the axis: the scenario's gear and encoder (the bridge's own
         # drive.* parameters should match; a mismatch shows as wrong SI values, as on a rig)
@@ -588,8 +592,8 @@ class HardwareBridgeNode(Node):
             if abs(rate - float(self.values['control_rate_hz'])) > 1e-9:
                 self.get_logger().warning(f'control_rate_hz {self.values["control_rate_hz"]} '
                                           f'differs from the scenario rate {rate}')
-        self.steps_limit = (int(round(float(self.values['sim.duration_s']) / self.period_s))
-                            if self.simulated and self.values['sim.duration_s'] > 0 else 0)
+        self.duration_limit_s = (float(self.values['sim.duration_s'])
+                                 if self.simulated and self.values['sim.duration_s'] > 0 else 0.0)
 
         # -- state shared between the loop thread, the executor and the services
         self._io = threading.RLock()
@@ -842,8 +846,10 @@ class HardwareBridgeNode(Node):
             self._faults_changed = False
             self._diag_next = now + self._diag_period
             self._publish_diagnostics(stamp, now)
-        if self.steps_limit and self.sim is not None and self.sim.shaft.steps >= self.steps_limit:
-            self.get_logger().info(f'simulated run finished after {self.sim.shaft.steps} steps')
+        if self.duration_limit_s and self.sim is not None and \
+                self.sim.shaft.time_s >= self.duration_limit_s - 0.5 * self.period_s:
+            self.get_logger().info(f'simulated run finished after {self.sim.shaft.time_s:.3f} s '
+                                   f'({self.sim.shaft.steps} SYNCs)')
             self.finished = True
 
     # -- publishing -------------------------------------------------------------------------------

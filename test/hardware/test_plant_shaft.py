@@ -145,3 +145,24 @@ def test_sampled_is_the_state_before_the_latest_advance(setup_sine) -> None:
         assert k_s == k and state == direct.state
         direct.advance(setup_sine.period_s, 1.0, False, float(setup_sine.load[k]),
                        float(setup_sine.load[k + 1]))
+
+
+def test_realtime_clock_integrates_elapsed_time_in_period_chunks(setup_sine) -> None:
+    now = [0.0]
+    shaft = PlantShaft.from_setup(setup_sine, clock=lambda: now[0])
+    direct = setup_sine.make_plant()
+    shaft.advance(1.0, False, setup_sine.period_s)  # first call: the drive's dt
+    direct.advance(setup_sine.period_s, 1.0, False, shaft.load_at_time(0.0),
+                   shaft.load_at_time(setup_sine.period_s))
+    now[0] = 0.0035  # a late SYNC: 3.5 periods elapsed -> 4 chunks of 0.875 ms
+    shaft.advance(2.0, False, setup_sine.period_s)
+    t = setup_sine.period_s
+    for _ in range(4):
+        direct.advance(0.000875, 2.0, False, shaft.load_at_time(t),
+                       shaft.load_at_time(t + 0.000875))
+        t += 0.000875
+    assert shaft.plant.state == direct.state
+    assert shaft.time_s == pytest.approx(0.0045)
+    now[0] = 100.0  # a stall: capped at max_gap_s
+    shaft.advance(0.0, False, setup_sine.period_s)
+    assert shaft.time_s == pytest.approx(0.0045 + shaft.max_gap_s)
