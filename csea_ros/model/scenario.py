@@ -176,6 +176,9 @@ class Scenario:
     stability_limit_rad: float
     sweep_key: str | None = None
     sweep_values: tuple[float, ...] = ()
+    # What stands in for the hardware in csea-run: the ``sim_plant`` node, or ``bridge`` = the
+    # hardware_bridge node with simulated devices on the real protocols (real time only).
+    plant: str = 'sim_plant'
     document: dict = field(default_factory=dict, compare=False)  # merged YAML, for metadata
 
     @property
@@ -215,7 +218,7 @@ class Scenario:
         return Reference(traj, torque, k_model)
 
 
-_SCENARIO_KEYS = {'name', 'description', 'params', 'overrides', 'reference', 'disturbance',
+_SCENARIO_KEYS = {'name', 'description', 'params', 'overrides', 'reference', 'disturbance', 'plant',
                   'cycles', 'duration_s', 'seed', 'simulation', 'evaluation', 'sweep'}
 
 
@@ -354,10 +357,13 @@ def _build(doc: dict, path: Path) -> Scenario:
     sweep_values = tuple(float(v) for v in (sweep.get('values') or [])) if sweep_key else ()
     if params.load.kind == 'gait' and reference.torque == 'pendulum':
         raise ParameterError("reference.torque: 'pendulum' needs load.kind: pendulum")
+    plant = doc.get('plant', 'sim_plant')
+    if plant not in ('sim_plant', 'bridge'):
+        raise ParameterError(f"plant: expected 'sim_plant' or 'bridge', got {plant!r}")
     return Scenario(
         name=str(doc.get('name', path.stem)), description=str(doc.get('description', '')),
         params=params, reference=reference, disturbance=disturbance,
         cycles=None if cycles is None else float(cycles),
         duration_s=None if duration is None else float(duration), seed=seed, substeps=substeps,
         exclude_first_last=excl, stability_limit_rad=float(limit), sweep_key=sweep_key,
-        sweep_values=sweep_values, document=doc)
+        sweep_values=sweep_values, plant=plant, document=doc)
