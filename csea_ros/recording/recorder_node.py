@@ -64,6 +64,7 @@ KNOWN_TYPES = {
     'estop': 'std_msgs/msg/Bool',
     'high_level/command': 'csea_msgs/msg/HighLevelCommand',
     '/clock': 'rosgraph_msgs/msg/Clock',
+    'sim/ground_truth': 'std_msgs/msg/Float64MultiArray',
 }
 EXIT_OK = 0
 EXIT_RUNTIME_ERROR = 1
