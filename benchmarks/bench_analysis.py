@@ -6,12 +6,16 @@ brake switching every cycle) is encoded to CDR (csea_ros.analysis.synthetic) and
 Measured, in a fresh process each (so the peak memory is the analysis's own):
 
 * ``read``: :func:`csea_ros.analysis.bag.read_run` of the whole file (every topic);
-* ``summary``: ``csea-analyze summary`` end to end in process (read the topics it needs,
-  rebuild the evaluation columns, :func:`~csea_ros.model.evaluation.evaluate`).
+* ``summary``: ``csea-analyze summary`` end to end in process, streamed as it is for a file
+  this size (:mod:`csea_ros.analysis.stream`: two worker processes, each reading its half of
+  the chunks in 30 s windows and rebuilding the evaluation columns; then
+  :func:`~csea_ros.model.evaluation.evaluate`): the target applies to this one;
+* ``summary_whole``: the same with the whole file read into memory first (for comparison).
 
 Reported: wall time, messages per second (messages in the file / wall time), peak resident memory
-(``resource.getrusage`` ru_maxrss) and, with ``--tracemalloc``, the peak of Python allocations
-(``tracemalloc``, numpy included; slow, as every allocation is traced).
+(``resource.getrusage`` ru_maxrss of the process and of its largest worker) and, with
+``--tracemalloc``, the peak of Python allocations (``tracemalloc``, numpy included; slow, as
+every allocation is traced).
 Targets: < 30 s and < 1 GB.  JSON to ``benchmarks/results/analysis.json``.
 
     python benchmarks/bench_analysis.py [--minutes 10] [--keep PATH]
@@ -46,18 +50,18 @@ if mode == 'read':
     extra = {}
 else:
     from csea_ros.analysis import report
-    loaded = report.open_run(path, topics=list(report.COLUMN_TOPICS) + ['sim/ground_truth'])
-    scenario = report.scenario_of(loaded.run)
-    summary, log = report.summarise_run(loaded, scenario)
-    from csea_ros.analysis.bag import read_run
-    messages = None
+    read = 'whole' if mode == 'summary_whole' else 'stream'
+    loaded, scenario, summary, log = report.summarise_file(path, read=read, workers=2)
+    messages = sum(summary['recording']['message_counts'].values())
     extra = {'cycles': summary['cycles'], 'samples': summary['samples'],
-             'stable': summary['stable'],
+             'stable': summary['stable'], 'read': summary['recording']['read'],
              'actuator_error_max_deg': summary['actuator_error_max_deg']['all']}
 wall = time.perf_counter() - t0
 peak_trace = tracemalloc.get_traced_memory()[1] if trace else None
 rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
 print(json.dumps({'wall_s': wall, 'messages': messages, 'peak_rss_mb': rss_kb / 1024.0,
+                  'peak_rss_worker_mb': child_kb / 1024.0,
                   'peak_tracemalloc_mb': None if peak_trace is None else peak_trace / 2**20,
                   **extra}))
 '''
@@ -111,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
             else generate(path, args.minutes)
         print(f'recording: {path} ({gen["file_mb"]:.0f} MB) {gen}', flush=True)
         results = {}
-        for mode in ('read', 'summary'):
+        for mode in ('read', 'summary', 'summary_whole'):
             results[mode] = _child(mode, path, trace=False)  # timing and peak RSS
             print(f'  {mode}: {results[mode]}', flush=True)
             if args.tracemalloc:  # slow: every Python allocation of 5 million messages traced
@@ -120,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         messages = results['read']['messages']
         for r in results.values():
             r['messages_per_s'] = messages / r['wall_s']
+        main_result = results['summary']
         doc = {
             'benchmark': 'analysis of a recorded run (bag.read_run, csea-analyze summary)',
             'machine': {'cpu': platform.processor() or platform.machine(),
@@ -128,8 +133,10 @@ def main(argv: list[str] | None = None) -> int:
                           'topics': 9, 'rate_hz': 1000.0},
             'results': results,
             'targets': {'wall_s': TARGET_S, 'peak_rss_mb': TARGET_MB},
-            'within_targets': all(r['wall_s'] < TARGET_S and r['peak_rss_mb'] < TARGET_MB
-                                  for r in results.values()),
+            # the streamed summary is what csea-analyze does for a file this size
+            'within_targets': bool(main_result['wall_s'] < TARGET_S
+                                   and max(main_result['peak_rss_mb'],
+                                           main_result['peak_rss_worker_mb']) < TARGET_MB),
         }
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(doc, indent=2) + '\n', encoding='utf-8')

@@ -77,6 +77,17 @@ def _scenario(loaded: LoadedRun, args: argparse.Namespace) -> Any:
     return report.scenario_of(loaded.run, args.scenario, sets)
 
 
+def _summarise(path: Path, args: argparse.Namespace) -> tuple[LoadedRun, Any, dict, Any]:
+    try:
+        sets = parse_set(args.sets)
+    except ParameterError as exc:
+        raise AnalysisError(str(exc)) from None
+    loaded, scenario, summary, log = report.summarise_file(
+        path, args.scenario, sets, args.cycles, args.read, args.workers)
+    _warn_partial(loaded)
+    return loaded, scenario, summary, log
+
+
 def _write_json(path: Path, data: Any) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=2, default=str) + '\n', encoding='utf-8')
@@ -93,10 +104,7 @@ def _status(summary: dict, loaded: LoadedRun) -> int:
 # -- subcommands ----------------------------------------------------------------------------------
 def cmd_summary(args: argparse.Namespace) -> int:
     from ..cli.sim import format_summary
-    loaded = report.open_run(args.run)
-    _warn_partial(loaded)
-    scenario = _scenario(loaded, args)
-    summary, log = report.summarise_run(loaded, scenario, args.cycles)
+    loaded, _scenario_, summary, log = _summarise(args.run, args)
     print(format_summary(summary))
     if summary['cycles'] == 0:
         _err('warning: no complete cycle in the run: the figures are over the whole run and '
@@ -116,10 +124,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for path in args.runs:
         name = Path(path).stem
         try:
-            loaded = report.open_run(path)
-            _warn_partial(loaded)
-            scenario = _scenario(loaded, args)
-            summary, _log = report.summarise_run(loaded, scenario, args.cycles)
+            loaded, _sc, summary, _log = _summarise(path, args)
             row = report.compare_row(name, summary)
             row['truncated'] = loaded.run.truncated
             rows.append(row)
@@ -149,10 +154,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    loaded = report.open_run(args.run)
-    _warn_partial(loaded)
-    scenario = _scenario(loaded, args)
-    summary, log = report.summarise_run(loaded, scenario, args.cycles)
+    loaded, scenario, summary, log = _summarise(args.run, args)
     for p in report.plot_all(loaded, scenario, summary, log, args.out):
         print(f'  plot: {p}')
     return EXIT_PARTIAL if loaded.partial else EXIT_OK
@@ -265,6 +267,10 @@ def _parser() -> argparse.ArgumentParser:
                        help='override a key of the scenario')
         p.add_argument('--cycles', choices=('reference', 'gait_phase'), default='reference',
                        help='segment by the reference period or by detected gait cycles')
+        p.add_argument('--read', choices=('auto', 'whole', 'stream'), default='auto',
+                       help='read the file whole, or stream it in windows (auto: > 64 MB)')
+        p.add_argument('--workers', type=int, default=2,
+                       help='worker processes when streaming a complete file')
 
     p = sub.add_parser('summary', help='figures per cycle and over the run (csea-sim keys)')
     p.add_argument('run', type=Path)

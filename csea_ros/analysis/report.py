@@ -177,6 +177,67 @@ def summarise_run(loaded: LoadedRun, scenario: Scenario, cycles_from: str = 'ref
     return summary, log
 
 
+STREAM_THRESHOLD_BYTES = 64 * 2 ** 20
+
+
+def summarise_file(path: str | Path, scenario_name: str | None = None,
+                   sets: list[tuple[str, Any]] | None = None, cycles_from: str = 'reference',
+                   read: str = 'auto', workers: int = 2
+                   ) -> tuple[LoadedRun, Scenario, dict, RunLog]:
+    """Open, segment and evaluate a recording.  ``read``: ``whole`` (read the file into
+    memory), ``stream`` (window by window, :mod:`csea_ros.analysis.stream`: several worker
+    processes for a complete file, sequential windows for a truncated one), ``auto`` (stream
+    files above 64 MB when segmenting by the reference)."""
+    p = Path(path)
+    if read == 'auto':
+        big = p.is_file() and p.stat().st_size > STREAM_THRESHOLD_BYTES
+        read = 'stream' if big and cycles_from == 'reference' else 'whole'
+    if read == 'stream' and cycles_from == 'reference' and p.is_file():
+        from . import stream
+        topics = list(COLUMN_TOPICS) + ['sim/ground_truth']
+
+        def make_scenario(run: Run) -> Scenario:
+            return scenario_of(run, scenario_name, sets)
+        try:
+            got = stream.parallel_columns(p, make_scenario, topics=topics, workers=workers)
+            caught: list[str] = []
+            if got is not None:
+                cols, counts, scenario, problems = got
+                run = Run(path=p, topics={}, metadata={}, metadata_records={}, data={},
+                          complete=True, truncated=False, problems=problems)
+            else:
+                with warnings.catch_warnings(record=True) as w:
+                    warnings.simplefilter('always', RunTruncatedWarning)
+                    cols, run, scenario = stream.stream_columns(p, make_scenario,
+                                                                topics=topics, workers=1)
+                caught = [str(x.message) for x in w]
+                counts = run.message_counts_total  # type: ignore[attr-defined]
+        except stream.NotLockstepError:
+            read = 'whole'
+        except bag_errors() as exc:
+            raise AnalysisError(f'{p}: {exc}') from None
+        except ValueError as exc:
+            raise AnalysisError(f'{p}: {exc}') from None
+        else:
+            loaded = LoadedRun(p, run, caught)
+            log = RunLog(cols, scenario.params.controller.period_s, scenario)
+            summary = summarise(log)
+            summary['recording'] = {'path': str(p), 'complete': run.complete,
+                                    'truncated': run.truncated, 'problems': list(run.problems),
+                                    'message_counts': counts, 'cycles_from': cycles_from,
+                                    'read': 'stream'}
+            return loaded, scenario, summary, log
+    loaded = open_run(p)
+    scenario = scenario_of(loaded.run, scenario_name, sets)
+    summary, log = summarise_run(loaded, scenario, cycles_from)
+    summary['recording']['read'] = 'whole'
+    return loaded, scenario, summary, log
+
+
+def bag_errors() -> tuple[type[Exception], ...]:
+    return (McapFormatError, EmptyRunError, TopicNotFoundError, OSError)
+
+
 # -- Table 7.3 ----------------------------------------------------------------------------------
 COMPARE_FIELDS = ('actuator_error_max_deg', 'knee_error_max_deg', 'electrical_energy_j')
 

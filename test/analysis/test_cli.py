@@ -214,3 +214,38 @@ def test_reader_sees_the_synthetic_file_like_a_recorded_one(sine_mcap) -> None:
                                                       'actuator_command', 'controller_state'}
     assert run.joint_names() == ['knee', 'actuator']
     assert json.loads(run.metadata['document'])['name'] == 'bench_sine'
+
+
+@pytest.mark.parametrize('workers', [1, 2])
+def test_streamed_summary_equals_the_whole_file_one(gait_fsm_mcap, workers, tmp_path) -> None:
+    whole, streamed = tmp_path / 'w.json', tmp_path / 's.json'
+    assert cli.main(['summary', str(gait_fsm_mcap), '--read', 'whole', '--json',
+                     str(whole)]) == 0
+    assert cli.main(['summary', str(gait_fsm_mcap), '--read', 'stream', '--workers',
+                     str(workers), '--json', str(streamed)]) == 0
+    a, b = json.loads(whole.read_text()), json.loads(streamed.read_text())
+    ra, rb = a.pop('recording'), b.pop('recording')
+    assert (ra['read'], rb['read']) == ('whole', 'stream')
+    assert ra['message_counts'] == rb['message_counts']
+    _same(a, b)
+
+
+def test_streamed_window_columns_are_bit_identical(sine_mcap, sine_log) -> None:
+    from csea_ros.analysis import report, stream
+    cols, run, sc = stream.stream_columns(sine_mcap, report.scenario_of, window_s=0.7,
+                                          overlap_s=0.1, workers=0)
+    loaded = report.open_run(sine_mcap)
+    _s, log = report.summarise_run(loaded, report.scenario_of(loaded.run))
+    for k, v in log.columns.items():
+        assert np.array_equal(v, cols[k], equal_nan=True), k
+
+
+def test_streamed_truncated_run_is_partial(gait_fsm_mcap, tmp_path) -> None:
+    cut = _truncate(gait_fsm_mcap, tmp_path / 'cut.mcap', 0.5)
+    out = tmp_path / 's.json'
+    proc = run_cli('summary', str(cut), '--read', 'stream', '--json', str(out))
+    _no_traceback(proc)
+    assert proc.returncode == 3, proc.stderr
+    s = json.loads(out.read_text())
+    assert s['recording']['truncated'] and s['recording']['read'] == 'stream'
+    assert 0 < s['samples'] < 8000

@@ -216,7 +216,7 @@ def test_gait_phase_node_on_replayed_data_reproduces_the_recorded_phase(gait_fsm
     try:
         assert lst.spin_until(lambda: lst.publishers('gait_phase') >= 1, 30.0), 'no gait_phase'
         replay = _start('csea_ros.analysis.replay_node', domain, '-p', f'path:={gait_fsm_mcap}',
-                        '-p', 'rate:=2.0', '-p', 'topics:=[joint_states, ground_contact]',
+                        '-p', 'rate:=1.0', '-p', 'topics:=[joint_states, ground_contact]',
                         '-p', 'wait_for_subscribers_s:=20.0')
         ok = lst.spin_until(lambda: len(lst.got['gait_phase']) >= n, 90.0)
         assert replay.wait(timeout=30) == 0
