@@ -12,6 +12,10 @@ Knee side, two kinds (``LoadParams.kind``):
   carries it, tau_s = tau_ext(t) = tau_ext,d(t) + tau_dev(t), and the knee angle follows
   algebraically, th_ext = th_a - tau_ext / k_s (Eq 4.5).  The actuator then obeys
   I_a th_a'' = tau_a - tau_ext - R.
+* ``pendulum`` with ``detached`` (the identification set-ups of section 7.3): the spring is
+  removed; until ``fixture_release_s`` a fixture clamps the pendulum to the actuator output
+  (stiffness and damping of the fixture instead of k_s; its torque is the reaction torque tau_r
+  of Eq 7.1), after that pendulum (Eq 7.2) and actuator move independently.
 ``tau_dev`` is the external *load* torque of Eq 6.27 (a disturbance, the experimenter's hand,
 torque noise); it is passed per control period as values at the start and end of the period
 and interpolated linearly in between.
