@@ -25,6 +25,9 @@ EXECUTABLES = {
     'recorder': 'csea_ros.recording.recorder_node:main',
     'run': 'csea_ros.cli.run:main',
     'csea-run': 'csea_ros.cli.run:main',
+    'analyze': 'csea_ros.analysis.cli:main',
+    'csea-analyze': 'csea_ros.analysis.cli:main',
+    'replay': 'csea_ros.analysis.replay_node:main',
 }
 
 
