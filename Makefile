@@ -31,8 +31,11 @@ $(VENV)/.pkg: $(VENV)/.msgs setup.py setup.cfg package.xml $(shell find csea_ros
 
 venv: $(VENV)/.pkg
 
+# The scenario through the ROS graph (every node its own process, lockstep on sim time): leaves
+# runs/<scenario>-<time>/ with run.mcap, summary.json, plot.png, params and node logs.
+RUN_DIR ?= runs/$(notdir $(basename $(SCENARIO)))-$(shell date +%Y%m%d-%H%M%S)
 sim: venv
-	$(PY) -m csea_ros.cli.sim --scenario $(SCENARIO) --out runs
+	$(PY) -m csea_ros.cli.run --scenario $(SCENARIO) --out $(RUN_DIR)
 
 test: venv
 	$(PY) -m pytest $(PYTEST_ARGS)

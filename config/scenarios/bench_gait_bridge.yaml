@@ -8,3 +8,7 @@ cycles: 12
 seed: 0
 sweep: {key: reference.cycle_period_s, values: [10.0, 5.0, 3.33, 2.5, 2.0]}
 plant: bridge  # csea-run: hardware_bridge with simulated devices instead of sim_plant (real time)
+overrides:
+  # real time on a shared 2-core machine: stalls of tens of ms happen; the bridge's own
+  # watchdogs (command 0.3 s, IMU 0.3 s) still bound a dead graph
+  controller: {max_state_age_s: 0.05, max_reference_age_s: 0.05}

@@ -8,3 +8,7 @@ cycles: 12
 seed: 0
 sweep: {key: reference.frequency_hz, values: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]}
 plant: bridge  # csea-run: hardware_bridge with simulated devices instead of sim_plant (real time)
+overrides:
+  # real time on a shared 2-core machine: stalls of tens of ms happen; the bridge's own
+  # watchdogs (command 0.3 s, IMU 0.3 s) still bound a dead graph
+  controller: {max_state_age_s: 0.05, max_reference_age_s: 0.05}

@@ -16,6 +16,13 @@ has the keys of ``csea-sim`` (plus ``graph``: mode, message counts, wall time). 
 ``runs/<scenario>-<time>/``) receives ``summary.json``, ``plot.png``, ``run.mcap``, the params
 file and one log per node.
 
+A scenario with ``plant: bridge`` (``bench_sine_bridge``, ``bench_gait_bridge``) runs
+``hardware_bridge`` with its simulated devices (SimEpos on python-can's virtual bus, SimRazor on a
+pty, both in the bridge's process) in place of ``sim_plant``, always in real time (the bridge
+refuses sim time): the other nodes and the recorder start first, the bridge last (once every
+node has logged its ready marker); the bridge ends the run (exit 0) after the scenario's
+duration, and also writes ``plant_timing.json``.  ``/diagnostics`` is recorded too.
+
 Sweep scenarios (``bench_sine``, ``bench_gait``) run the scenario's own single value (the value
 in its ``reference`` section, changed with ``--set``); ``csea-sim`` runs the sweeps in process.
 
@@ -58,6 +65,10 @@ RECORD_TOPICS = {
     '/clock': 'rosgraph_msgs/msg/Clock',
 }
 EXIT_STABLE, EXIT_UNSTABLE, EXIT_INPUT, EXIT_TIMEOUT = 0, 1, 2, 3
+# Every node logs this once its ready marker is up (common.ReadyMarker); the bridge is started
+# after it plus BRIDGE_SETTLE_S.
+READY_LOG = 'ready: '
+BRIDGE_SETTLE_S = 1.0
 
 
 class RunError(RuntimeError):
@@ -117,16 +128,34 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
                 'use_sim_time': lockstep, 'metadata_json': json.dumps(meta, sort_keys=True,
                                                                        default=str),
                 'overwrite': True, 'discovery_timeout_s': 3.0,
+                'chunk_size': 1024 * 1024,  # fewer flushes; max_chunk_interval_s bounds loss
                 'qos_depth': LOCKSTEP_DEPTH if lockstep else 1000}
     # Real time on a loaded machine: a late sample must not drop a stance load (brake held).
     controller = {'fault_brake': 'release' if lockstep else 'hold'}
-    return {'/**': {'ros__parameters': nest(shared)},
-            '/impedance_controller': {'ros__parameters': {'ready_when': ready.pop(
-                'impedance_controller'), **controller}},
-            '/sim_plant': {'ros__parameters': nest(plant)},
-            **{f'/{name}': {'ros__parameters': {'ready_when': cond}}
-               for name, cond in ready.items()},
-            '/recorder': {'ros__parameters': recorder}}
+    # Lockstep: the controller and gait_phase work on stamps only (the controller's sim time is
+    # the sample's stamp), so no /clock subscription (TimeSource) for them: fewer deliveries.
+    no_clock = {'use_sim_time': False} if lockstep else {}
+    controller.update(no_clock)
+    if scenario.plant == 'bridge':
+        # The bridge has no start handshake: the runner starts it last, once the other nodes
+        # are up; their ready markers then only involve each other and the recorder.
+        ready = {'reference': ['pub:reference:2'],
+                 'impedance_controller': ['pub:actuator_command:1', 'sub:reference:1'],
+                 'gait_phase': ['pub:gait_phase:1']}
+    doc = {'/**': {'ros__parameters': nest(shared)},
+           '/impedance_controller': {'ros__parameters': {'ready_when': ready.pop(
+               'impedance_controller'), **controller}},
+           **{f'/{name}': {'ros__parameters': {'ready_when': cond,
+                                                **(no_clock if name == 'gait_phase' else {})}}
+              for name, cond in ready.items()},
+           '/recorder': {'ros__parameters': recorder}}
+    if scenario.plant == 'bridge':
+        from ..nodes.hardware_bridge_node import runner_parameters
+        doc['/hardware_bridge'] = {'ros__parameters': nest(runner_parameters(
+            scenario, stats_path=str(stats_path or '')))}
+    else:
+        doc['/sim_plant'] = {'ros__parameters': nest(plant)}
+    return doc
 
 
 # -- processes -------------------------------------------------------------------------------
@@ -218,9 +247,13 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     """Run the graph; returns paths and timing.  Children are always stopped."""
     out_dir.mkdir(parents=True, exist_ok=True)
     mcap = out_dir / 'run.mcap'
+    if scenario.plant == 'bridge':
+        mode = 'realtime'  # the bridge refuses use_sim_time
     topics = dict(RECORD_TOPICS)
     if mode != 'lockstep':
         topics.pop('/clock')
+    if scenario.plant == 'bridge':
+        topics['/diagnostics'] = 'diagnostic_msgs/msg/DiagnosticArray'
     for t in extra_topics or []:
         topics[t] = ''  # type unknown: the recorder resolves it (or refuses, exit 2)
     if any(v == '' for v in topics.values()):
@@ -236,22 +269,41 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     duration = scenario.run_duration_s
     if timeout_s is None:
         timeout_s = 60.0 + (40.0 if mode == 'lockstep' else 2.0) * duration
+    bridge = scenario.plant == 'bridge'
+    plant_name = 'hardware_bridge' if bridge else 'sim_plant'
     children: list[Child] = []
     t0 = time.monotonic()
     try:
-        plant = start_child('sim_plant', 'csea_ros.nodes.sim_plant_node', params_file,
-                            out_dir, env)
-        children.append(plant)
-        for name in NODES[1:]:
-            children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
-                                        out_dir, env))
-        # Last, once the plant's publishers exist, so that the graph already shows the topics
-        # whose type it has to discover; the plant does not start before the recorder has
-        # subscribed.
-        wait_log(plant, 'steps of', t0 + 30.0, children)
-        recorder = start_child('recorder', 'csea_ros.recording.recorder_node', params_file,
-                               out_dir, env)
-        children.append(recorder)
+        if bridge:
+            # No start handshake in the bridge (its loop runs from construction): everything
+            # else first, the recorder subscribed, then the bridge.
+            for name in NODES[1:]:
+                children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
+                                            out_dir, env))
+            recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
+                                   params_file, out_dir, env)
+            children.append(recorder)
+            wait_log(recorder, 'recording', t0 + 30.0, children)
+            for c in children[:-1]:
+                wait_log(c, READY_LOG, t0 + 30.0, children)
+            time.sleep(BRIDGE_SETTLE_S)  # discovery among the waiting nodes
+            plant = start_child(plant_name, 'csea_ros.nodes.hardware_bridge_node',
+                                params_file, out_dir, env)
+            children.insert(0, plant)
+        else:
+            plant = start_child('sim_plant', 'csea_ros.nodes.sim_plant_node', params_file,
+                                out_dir, env)
+            children.append(plant)
+            for name in NODES[1:]:
+                children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
+                                            out_dir, env))
+            # Last, once the plant's publishers exist, so that the graph already shows the
+            # topics whose type it has to discover; the plant does not start before the
+            # recorder has subscribed.
+            wait_log(plant, 'steps of', t0 + 30.0, children)
+            recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
+                                   params_file, out_dir, env)
+            children.append(recorder)
         deadline = t0 + timeout_s
         cpu: dict[str, tuple[float, float]] = {}
         while plant.proc.poll() is None:
@@ -266,7 +318,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             time.sleep(0.05)
         wall = time.monotonic() - t0
         if plant.proc.returncode != 0:
-            raise RunError(f'sim_plant exited with status {plant.proc.returncode}:\n'
+            raise RunError(f'{plant_name} exited with status {plant.proc.returncode}:\n'
                            f'{plant.tail()}', EXIT_INPUT)
         time.sleep(0.3)  # the recorder drains what is in flight
         sample_cpu(children, cpu)
@@ -318,7 +370,9 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
     js_st = stamps('joint_states')
     idx_js = unique_index(js_st)
     rows = sorted(s for s in idx_cmd if s in idx_js)
-    if run.series('joint_states', 'header.stamp')[1].size and rows and rows[0] >= 1e15:
+    realtime = bool(run.series('joint_states', 'header.stamp')[1].size and rows
+                    and rows[0] >= 1e15)
+    if realtime:
         t_rows = (np.array(rows, dtype=np.int64) - rows[0])  # real time: relative to start
     else:
         t_rows = np.array(rows, dtype=np.int64)
@@ -393,10 +447,18 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
         data = [np.asarray(run.series('sim/ground_truth', f'data[{i}]')[1], dtype=float)
                 for i in range(len(GROUND_TRUTH_FIELDS))]
         truth = dict(zip(GROUND_TRUTH_FIELDS, data, strict=True))
-        step_idx: dict[int, int] = {}
-        for i, s in enumerate(truth['step'].astype(np.int64).tolist()):
-            step_idx.setdefault(s, i)
-        ig = np.array([step_idx.get(int(kk), -1) for kk in k], dtype=np.int64)
+        if realtime and 'stamp_sec' in truth:
+            # real time: the plant's step count is not the row's period index (late ticks,
+            # the bridge's SYNC timing); the truth carries the stamp of its joint state
+            t_st = (truth['stamp_sec'].astype(np.int64) * 1_000_000_000
+                    + truth['stamp_nanosec'].astype(np.int64))
+            st_idx = unique_index(t_st)
+            ig = np.array([st_idx.get(r, -1) for r in rows], dtype=np.int64)
+        else:
+            step_idx: dict[int, int] = {}
+            for i, s in enumerate(truth['step'].astype(np.int64).tolist()):
+                step_idx.setdefault(s, i)
+            ig = np.array([step_idx.get(int(kk), -1) for kk in k], dtype=np.int64)
         ok = ig >= 0
         for col, fld in (('actuator_angle', 'actuator_angle'),
                          ('actuator_velocity', 'actuator_velocity'),
@@ -451,21 +513,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f'csea-run: {exc}', file=sys.stderr)
         return EXIT_INPUT
     out = args.out or Path('runs') / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    mode = 'realtime' if scenario.plant == 'bridge' else args.mode
+    if mode != args.mode:
+        print(f'csea-run: plant {scenario.plant}: real time (the bridge has no sim time)')
     try:
-        result = run_graph(scenario, out, args.mode, args.record, args.timeout)
+        result = run_graph(scenario, out, mode, args.record, args.timeout)
         summary, log, run = analyse(result['mcap'], scenario)
     except RunError as exc:
         print(f'csea-run: {exc}\n  logs: {out}', file=sys.stderr)
         return exc.code
     summary['wall_time_s'] = result['wall_time_s']
     summary['real_time_factor'] = result['real_time_factor']
-    summary['graph'] = {'mode': args.mode, 'message_counts': run.message_counts,
+    summary['graph'] = {'mode': mode, 'plant': scenario.plant, 'message_counts': run.message_counts,
                         'complete': run.complete,
                         'plant_timing': result.get('plant_timing'), 'cpu': result.get('cpu')}
     from .sim import format_summary, write_plot
     print(format_summary(summary))
-    print(f'  graph ({args.mode}): wall time {result["wall_time_s"]:.2f} s, real-time factor '
-          f'{result["real_time_factor"]:.2f}')
+    print(f'  graph ({mode}, {scenario.plant}): wall time {result["wall_time_s"]:.2f} s, '
+          f'real-time factor {result["real_time_factor"]:.2f}')
     paths = [out / 'summary.json'] + ([args.json] if args.json else [])
     for p in paths:
         p.parent.mkdir(parents=True, exist_ok=True)
@@ -474,6 +539,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_plot:
         print(f'  plot: {write_plot(log, out / "plot.png")}')
     print(f'  mcap: {result["mcap"]}')
+    print(f'  run directory: {out}')
     return EXIT_STABLE if summary['stable'] else EXIT_UNSTABLE
 
 

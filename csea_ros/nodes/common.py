@@ -517,6 +517,10 @@ class ReadyMarker:
             self.marker = self.node.create_subscription(
                 Empty, READY_PREFIX + self.node.get_name(), lambda _m: None, 1)
             self.timer.cancel()
+            # csea-run waits for this line before it starts the hardware bridge
+            self.node.get_logger().info(
+                'ready: ' + (', '.join(f'{k}:{t}:{n}' for k, t, n in self.conditions)
+                             or 'no conditions'))
 
 
 def parse_conditions(items: list[str], kinds: tuple[str, ...]) -> list[tuple[str, str, int]]:

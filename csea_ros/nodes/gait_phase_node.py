@@ -8,7 +8,9 @@ One ``gait_phase`` (csea_msgs/GaitPhase, ``detector`` = ``contact+knee_velocity`
 ``ground_contact``, swing flexion / extension from the sign of the knee velocity (the knee-aware
 check the thesis asks for next to the reference-driven brake FSM, section 6.3).  In lockstep
 (``lockstep`` true) the joint state and the contact of the same stamp are paired, so the output
-is deterministic; in real time the newest contact is used.
+is deterministic; in real time the newest contact is used, and at most ``realtime_rate_hz``
+(default 100 Hz: phase changes take tens of ms; the recorder and the CPU are spared 90 % of
+the messages) estimates are made.
 
 Parameters (``detector.*``, validated by :class:`~csea_ros.model.gait_phase.GaitPhaseParams`):
 ``initial_cycle_period_s``, ``min_cycle_period_s``, ``max_cycle_period_s`` and
@@ -51,7 +53,14 @@ class GaitPhaseNode(Node):
         self.declare_parameter('lockstep', True, ParameterDescriptor(
             description='true: pair joint_states and ground_contact by stamp', read_only=True,
             type=ParameterType.PARAMETER_BOOL))
+        self.declare_parameter('realtime_rate_hz', 100.0, ParameterDescriptor(
+            description='real time: at most this many estimates per second (Hz), from the '
+            'newest joint state; 0 = one per joint state.  Lockstep: one per joint state',
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True))
         self.lockstep = bool(self.get_parameter('lockstep').value)
+        rate = float(self.get_parameter('realtime_rate_hz').value)
+        self.min_interval_ns = 0 if self.lockstep or rate <= 0 else int(1e9 / rate)
+        self.next_ns = 0
         self.specs = dataclass_specs(GaitPhaseParams(), 'detector')
         self.params = ModelParameters(self, self.specs, lambda _n: False, self._build,
                                       self._apply)
@@ -86,7 +95,8 @@ class GaitPhaseNode(Node):
         if self.lockstep:
             self.matcher.add('joint_states', ns, msg)
             self._try(ns)
-        elif self.contact is not None:
+        elif self.contact is not None and ns >= self.next_ns:
+            self.next_ns = ns + self.min_interval_ns
             self._update(ns, msg, self.contact)
 
     def _try(self, ns: int) -> None:

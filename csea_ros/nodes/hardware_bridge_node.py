@@ -99,7 +99,6 @@ from pathlib import Path
 from typing import Any
 
 import can
-import yaml
 from csea_msgs.msg import ActuatorCommand, GroundContact
 from csea_msgs.srv import ResetFault
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -111,7 +110,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Bool, Float64MultiArray
 
 from ..hardware.brake import OUTPUT_BITS, BrakeDriver
 from ..hardware.epos import EposConfig, EposDriver, EposError, EposFaultError
@@ -122,7 +121,7 @@ from ..hardware.sim_imu import SimRazor
 from ..hardware.units import DriveScaling
 from ..model.params import ParameterError
 from ..model.plant_io import axis_angle_quaternion, measured_efforts
-from ..model.scenario import Scenario, load_scenario, parse_set, scenario_path
+from ..model.scenario import Scenario, load_scenario, parse_set
 from ..model.simulation import RunSetup, prepare_run
 from .common import (
     ModelParameters,
@@ -134,9 +133,11 @@ from .common import (
     set_stamp,
     system_specs,
 )
-from .sim_plant_node import GROUND_TRUTH_FIELDS, timing_stats
+from .sim_plant_node import ground_truth_message, timing_stats
 
 NODE_NAME = 'hardware_bridge'
+#: ground_contact is published on change and at least this often (s)
+CONTACT_HEARTBEAT_S = 0.02
 #: CAN bit rates a CANopen device supports (CiA 301 bit timing table).
 CAN_BITRATES = (10_000, 20_000, 50_000, 125_000, 250_000, 500_000, 800_000, 1_000_000)
 #: CAN error-frame flag of a bus-off controller (linux/can/error.h CAN_ERR_BUSOFF).
@@ -323,33 +324,10 @@ class BridgeConfig:
 # -- scenarios for the simulated devices ---------------------------------------------------------
 
 def scenario_plant(name_or_path: str) -> str:
-    """The ``plant`` key of a scenario file ('sim_plant' when absent): which node stands in for
-    the hardware in ``csea-run`` ('bridge' = this node with simulated devices)."""
-    doc = yaml.safe_load(scenario_path(name_or_path).read_text(encoding='utf-8')) or {}
-    plant = doc.get('plant', 'sim_plant')
-    if plant not in ('sim_plant', 'bridge'):
-        raise ParameterError(f"{name_or_path}: plant: expected sim_plant or bridge, got "
-                             f'{plant!r}')
-    return str(plant)
-
-
-def load_bridge_scenario(name_or_path: str, sets: list[tuple[str, Any]] | None = None,
-                         seed: int | None = None) -> Scenario:
-    """:func:`~csea_ros.model.scenario.load_scenario` that also accepts the ``plant`` key of
-    the ``*_bridge`` scenarios (the model's loader rejects unknown keys)."""
-    path = scenario_path(name_or_path)
-    if not path.is_file():
-        return load_scenario(name_or_path, sets, seed)  # its error message lists the names
-    doc = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
-    if not isinstance(doc, dict) or 'plant' not in doc:
-        return load_scenario(name_or_path, sets, seed)
-    scenario_plant(str(path))
-    doc = {k: v for k, v in doc.items() if k != 'plant'}
-    import tempfile
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp_path = Path(tmp) / path.name
-        tmp_path.write_text(yaml.safe_dump(doc), encoding='utf-8')
-        return load_scenario(str(tmp_path), sets, seed)
+    """The ``plant`` of a scenario (:attr:`~csea_ros.model.scenario.Scenario.plant`): which
+    node stands in for the hardware in ``csea-run`` ('bridge' = this node with simulated
+    devices, 'sim_plant' otherwise)."""
+    return load_scenario(name_or_path).plant
 
 
 def runner_parameters(scenario: Scenario, stats_path: str = '',
@@ -645,6 +623,14 @@ class HardwareBridgeNode(Node):
             self.create_service(ResetFault, '~/sim/inject', self._on_inject)
         self._js = JointState()
         self._js.name = ['knee', 'actuator']
+        self._imu_msg = Imu()
+        self._imu_msg.header.frame_id = 'knee'
+        self._imu_msg.linear_acceleration_covariance[0] = -1.0
+        self._imu_seq = -1
+        self._gc = GroundContact()
+        self._contact_last: bool | None = None
+        self._contact_next_ns = 0
+        self._gt = ground_truth_message()
         self._thread = threading.Thread(target=self._loop, daemon=True, name='bridge-loop')
         self._thread.start()
         self.get_logger().info(
@@ -658,7 +644,7 @@ class HardwareBridgeNode(Node):
         name = str(self.values['sim.scenario']).strip()
         if name:
             try:
-                scenario = load_bridge_scenario(name, parse_set(self.values['sim.set']))
+                scenario = load_scenario(name, parse_set(self.values['sim.set']))
             except (OSError, ValueError) as exc:
                 raise ParameterError(f'sim.scenario: {exc}') from None
             return prepare_run(scenario)
@@ -809,7 +795,7 @@ class HardwareBridgeNode(Node):
         self._check_causes(now)
         safe = bool(self.faults)
         cmd = self._cmd
-        stamp = self.get_clock().now().nanoseconds
+        stamp = time.time_ns()  # the node clock: ROS time without sim time = system clock
         fb = None
         if drive.fault is None and drive.enabled:
             if safe or cmd is None:
@@ -836,7 +822,8 @@ class HardwareBridgeNode(Node):
             self._last_fb = fb
         if fb is not None and fb.fresh and est is not None:
             self._publish_state(stamp, fb, est)
-        if est is not None:
+        if est is not None and est.sample_seq != self._imu_seq:  # each IMU sample once (50 Hz)
+            self._imu_seq = est.sample_seq
             self._publish_imu(stamp, est)
         if self.sim is not None:
             self._publish_sim(stamp)
@@ -864,22 +851,26 @@ class HardwareBridgeNode(Node):
         self.pub_js.publish(js)
 
     def _publish_imu(self, stamp: int, est: ShankEstimate) -> None:
-        imu = Imu()
+        imu = self._imu_msg
         set_stamp(imu.header.stamp, stamp)
-        imu.header.frame_id = 'knee'
-        q = axis_angle_quaternion(est.angle_rad)
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q
+        o = imu.orientation
+        o.x, o.y, o.z, o.w = axis_angle_quaternion(est.angle_rad)
         imu.angular_velocity.y = est.rate_rad_s
-        imu.linear_acceleration_covariance[0] = -1.0
         self.pub_imu.publish(imu)
 
     def _publish_contact(self, stamp: int, contact: bool) -> None:
+        """On change, else every CONTACT_HEARTBEAT_S (the controller bounds its age by its
+        ``max_contact_age_s``)."""
         if self.pub_contact is None:
             return
-        gc = GroundContact()
+        if contact is self._contact_last and stamp < self._contact_next_ns:
+            return
+        gc = self._gc
         set_stamp(gc.header.stamp, stamp)
         gc.contact = contact
         self.pub_contact.publish(gc)
+        self._contact_last = contact
+        self._contact_next_ns = stamp + int(CONTACT_HEARTBEAT_S * 1e9)
 
     def _publish_sim(self, stamp: int) -> None:
         sim, setup = self.sim, self.setup
@@ -889,14 +880,12 @@ class HardwareBridgeNode(Node):
         if self.pub_truth is None:
             return
         j = min(k, setup.disturbance.size - 1)
-        gt = Float64MultiArray()
-        gt.layout.dim = [MultiArrayDimension(label=','.join(GROUND_TRUTH_FIELDS),
-                                             size=len(GROUND_TRUTH_FIELDS),
-                                             stride=len(GROUND_TRUTH_FIELDS))]
+        gt = self._gt
+        sec, nsec = divmod(stamp, 1_000_000_000)
         gt.data = [k * self.period_s, s.actuator_angle, s.actuator_velocity, s.knee_angle,
                    s.knee_velocity, s.spring_torque, s.load_torque,
                    float(setup.disturbance[j]), s.brake_activation, float(s.locked),
-                   sim.shaft.applied_torque_nm, float(k)]
+                   sim.shaft.applied_torque_nm, float(k), float(sec), float(nsec)]
         self.pub_truth.publish(gt)
 
     def _bus_rates(self, now: float) -> tuple[float, float]:

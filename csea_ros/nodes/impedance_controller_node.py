@@ -44,6 +44,7 @@ computed), which makes the sensor-to-command latency measurable at the plant.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -104,7 +105,18 @@ class ImpedanceControllerNode(Node):
             description='brake in the safe state: release (fail-safe, = power loss), engage, '
             'hold (last commanded)', type=ParameterType.PARAMETER_STRING, read_only=True,
             additional_constraints='one of: release, engage, hold'))
+        self.declare_parameter('max_contact_age_s', 0.1, ParameterDescriptor(
+            description='real time: a ground_contact older than this (s) is stale.  The plant '
+            'publishes contact on change plus a heartbeat (sim_plant: 20 ms), not every period',
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True))
         self.lockstep = bool(self.get_parameter('lockstep').value)
+        self.max_contact_age = float(self.get_parameter('max_contact_age_s').value)
+        if not (math.isfinite(self.max_contact_age) and self.max_contact_age > 0):
+            raise ParameterError(f'max_contact_age_s: must be a finite number > 0, got '
+                                 f'{self.max_contact_age!r}')
+        self._system_time = not bool(self.get_parameter('use_sim_time').value)
+        self._names: list[str] | None = None
+        self._name_index = (0, 1)
         self.fault_brake = str(self.get_parameter('fault_brake').value)
         if self.fault_brake not in FAULT_BRAKE_POLICIES:
             raise ParameterError(f'fault_brake: expected one of {FAULT_BRAKE_POLICIES}, got '
@@ -211,10 +223,17 @@ class ImpedanceControllerNode(Node):
         self.last_stepped_ns = ns
         self._step(got['joint_states'], got['reference'], got['ground_contact'])
 
+    def _now_ns(self) -> int:
+        """Node clock (ns): without sim time the system clock, read directly (cheaper than an
+        rclpy Time per call)."""
+        if self._system_time:
+            return time.time_ns()
+        return self.get_clock().now().nanoseconds
+
     def _on_watchdog(self) -> None:
-        now = self.get_clock().now().nanoseconds
-        if now - self.last_output_ns < self.max_state_age * 1e9:
+        if time.monotonic_ns() - self.last_output_ns < self.max_state_age * 1e9:
             return
+        now = self._now_ns()
         reason = 'no joint state received' if self.latest_state is None else \
             'joint state older than max_state_age_s'
         self._publish_safe(now, ControllerState.FAULT_STALE_STATE, reason, None)
@@ -222,7 +241,11 @@ class ImpedanceControllerNode(Node):
     # -- the step -----------------------------------------------------------------------------
     def _measurement(self, msg: JointState) -> Measurement | None:
         try:
-            ik, ia = list(msg.name).index('knee'), list(msg.name).index('actuator')
+            names = msg.name
+            if names != self._names:  # the joint order rarely changes: look it up once
+                self._name_index = (names.index('knee'), names.index('actuator'))
+                self._names = list(names)
+            ik, ia = self._name_index
             m = Measurement(float(msg.position[ia]), float(msg.velocity[ia]),
                             float(msg.position[ik]))
         except (ValueError, IndexError):
@@ -235,7 +258,9 @@ class ImpedanceControllerNode(Node):
     def _step(self, state: JointState, ref_msg: KneeReference | None,
               contact: GroundContact | None) -> None:
         t_ns = stamp_ns(state.header.stamp)
-        now = self.get_clock().now().nanoseconds
+        # lockstep: inputs are paired by stamp and the plant waits for this answer, so sim time
+        # is the sample's stamp (every age 0; no /clock subscription needed)
+        now = t_ns if self.lockstep else self._now_ns()
         if self.estop:
             return self._publish_safe(t_ns, ControllerState.FAULT_ESTOP, 'estop', None)
         if is_stale(sample_age_s(now, t_ns), self.max_state_age):
@@ -251,7 +276,7 @@ class ImpedanceControllerNode(Node):
                                       f'reference {sample_age_s(now, ref_ns) * 1e3:.1f} ms old',
                                       None)
         if contact is None or is_stale(sample_age_s(now, stamp_ns(contact.header.stamp)),
-                                       self.max_state_age):
+                                       max(self.max_contact_age, self.max_state_age)):
             return self._publish_safe(t_ns, ControllerState.FAULT_STALE_STATE,
                                       'ground contact missing or stale', None)
         meas = self._measurement(state)
@@ -322,7 +347,7 @@ class ImpedanceControllerNode(Node):
         self.get_logger().warning(f'safe state: {reason}', throttle_duration_sec=1.0)
 
     def _remember(self, t_ns: int, cmd: ActuatorCommand, st: ControllerState) -> None:
-        self.last_output_ns = self.get_clock().now().nanoseconds
+        self.last_output_ns = time.monotonic_ns()
         if self.lockstep:
             self.answered[t_ns] = (cmd, st)
             if len(self.answered) > 16:

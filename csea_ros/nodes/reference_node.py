@@ -12,9 +12,11 @@ by its age (:func:`csea_ros.model.latency.advance_reference`).
 
 Timing (``lockstep``, read-only):
 
-* lockstep (true): one reference per ``/clock`` tick, evaluated at exactly k T (k from the clock
-  in integer ns) and stamped k T: the sample the controller needs for step k, bit-identical to
-  the in-process loop.
+* lockstep (true): on ``/clock`` tick k the samples up to k + 1 (one period ahead; at tick 0
+  samples 0 and 1; never past ``scenario.duration_s``), each evaluated at exactly j T (integer
+  ns) and stamped j T: the sample the controller needs for step j, bit-identical to the
+  in-process loop, already there when the joint state of step j arrives (one hop less per
+  step).  A runtime parameter change therefore applies from the second next sample on.
 * real time (false): a wall-clock timer at ``realtime_rate_hz`` (default 200 Hz; the
   controller carries each sample forward by its derivatives, and ``max_reference_age_s``, 20 ms
   by default, bounds how far) publishes the reference for "now"; time 0 of the reference is the
@@ -36,6 +38,7 @@ best-effort.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -83,6 +86,10 @@ class ReferenceNode(Node):
             type=ParameterType.PARAMETER_DOUBLE, read_only=True,
             floating_point_range=[FloatingPointRange(from_value=1.0, to_value=10000.0,
                                                      step=0.0)]))
+        self.declare_parameter('scenario.duration_s', 0.0, ParameterDescriptor(
+            description='lockstep: run length (s), the last sample published ahead is at this '
+            'time; 0 = unknown (samples ahead without end)', type=ParameterType.PARAMETER_DOUBLE,
+            read_only=True))
         self.lockstep = bool(self.get_parameter('lockstep').value)
         self.specs = system_specs() + reference_specs()
         self.params = ModelParameters(self, self.specs, lambda n: n not in RUNTIME_SETTABLE,
@@ -93,6 +100,10 @@ class ReferenceNode(Node):
         self.pub = self.create_publisher(KneeReference, 'reference', reliable(
             LOCKSTEP_DEPTH if self.lockstep else 100))
         self.t0_ns: int | None = None
+        duration = float(self.get_parameter('scenario.duration_s').value)
+        self.last_k = int(round(duration / self.period_s)) if duration > 0 else None
+        self.next_k = 0  # lockstep: the next sample to publish
+        self._system_time = not bool(self.get_parameter('use_sim_time').value)
         if self.lockstep:
             self.sub = self.create_subscription(ClockMsg, '/clock', self._on_clock,
                                                 reliable(LOCKSTEP_DEPTH))
@@ -137,9 +148,16 @@ class ReferenceNode(Node):
         return msg
 
     def _on_clock(self, msg: ClockMsg) -> None:
-        ns = stamp_ns(msg.clock)
-        k = int(round(ns / self.period_ns))
-        self.pub.publish(self.sample(k * self.period_s, k * self.period_ns))
+        """Tick k: publish the samples up to k + 1 (one period ahead, so the controller's step
+        k + 1 does not wait for a /clock -> reference hop), never past the run's last step."""
+        k = int(round(stamp_ns(msg.clock) / self.period_ns))
+        upto = k + 1 if self.last_k is None else min(k + 1, self.last_k)
+        if self.next_k > upto + 1:  # time jumped back (a new run on the same graph)
+            self.next_k = k
+        while self.next_k <= upto:
+            j = self.next_k
+            self.pub.publish(self.sample(j * self.period_s, j * self.period_ns))
+            self.next_k = j + 1
 
     def _on_state(self, msg: JointState) -> None:
         if self.t0_ns is None:
@@ -148,7 +166,7 @@ class ReferenceNode(Node):
     def _on_timer(self) -> None:
         if self.t0_ns is None:
             return
-        now = self.get_clock().now().nanoseconds
+        now = time.time_ns() if self._system_time else self.get_clock().now().nanoseconds
         self.pub.publish(self.sample((now - self.t0_ns) * 1e-9, now))
 
 

@@ -9,8 +9,9 @@ samples as the in-process ``simulate``, so a lockstep run reproduces it exactly.
 
 Clock modes (``clock_mode``, read-only):
 
-* ``lockstep``: the plant owns the time.  For step k it publishes ``/clock`` = k T, then the
-  sample k (``ground_contact``, ``joint_states``, ``imu``, ``sim/ground_truth``, all stamped k T),
+* ``lockstep``: the plant owns the time.  For step k it publishes the sample k
+  (``ground_contact``, ``joint_states``, then ``/clock`` = k T, then ``imu``,
+  ``sim/ground_truth``, all stamped k T: the controller's inputs go out first),
   and advances one control period only when the ``actuator_command`` stamped k T has arrived.
   Deterministic: same parameters and seed, same messages.  Before step 0 it waits until every
   condition of ``wait_for`` holds (its own endpoints' matched counts and the other nodes' ready
@@ -23,9 +24,12 @@ Clock modes (``clock_mode``, read-only):
   advances one period with the newest command; a command older than ``command_timeout_s``
   (or none) is replaced by the safe state: zero torque, brake released (the specimen's brake is
   energised = locked and releases on power loss, so this is what a dead controller gets).  Stamps
-  are the node's clock.  Timing figures (period jitter, missed periods, sensor-to-command latency
-  = command arrival minus the stamp of the state it answers) are written to ``stats_path`` at exit
-  (lockstep: loop wall time and real-time factor).
+  are the node's clock.  ``imu`` goes out at ``realtime_imu_rate_hz`` (50 Hz, the Razor's
+  rate) and ``ground_contact`` when it changes plus every ``realtime_contact_heartbeat_s``
+  (the controller bounds the contact's age by its ``max_contact_age_s``).  Timing figures
+  (period jitter, missed periods, sensor-to-command latency = command arrival minus the stamp of
+  the state it answers) are written to ``stats_path`` at exit (lockstep: loop wall time and
+  real-time factor).
 
 Topics (relative names; QoS reliable keep-last 100, lockstep 5000 (LOCKSTEP_DEPTH): the recorder
 and lockstep need every sample, a real-time consumer subscribes best-effort keep-last-1 and
@@ -77,7 +81,6 @@ from .common import (
     reliable,
     run_specs,
     scenario_from_values,
-    set_stamp,
     stamp_ns,
     system_specs,
 )
@@ -85,7 +88,20 @@ from .common import (
 NODE_NAME = 'sim_plant'
 GROUND_TRUTH_FIELDS = ('t_s', 'actuator_angle', 'actuator_velocity', 'knee_angle',
                        'knee_velocity', 'spring_torque', 'load_torque', 'disturbance_torque',
-                       'brake_activation', 'brake_locked', 'applied_torque', 'step')
+                       'brake_activation', 'brake_locked', 'applied_torque', 'step',
+                       'stamp_sec', 'stamp_nanosec')
+# stamp_sec / stamp_nanosec: the stamp of the joint_states sample this truth belongs to (exact
+# in float64), so a real-time run joins truth and commands by stamp (the step count of a real-time
+# plant is not the row's period index).
+
+
+def ground_truth_message() -> Float64MultiArray:
+    """A sim/ground_truth message with its layout (built once, data filled per sample)."""
+    gt = Float64MultiArray()
+    gt.layout.dim = [MultiArrayDimension(label=','.join(GROUND_TRUTH_FIELDS),
+                                         size=len(GROUND_TRUTH_FIELDS),
+                                         stride=len(GROUND_TRUTH_FIELDS))]
+    return gt
 
 
 def _desc(text: str, kind: int, read_only: bool = True) -> ParameterDescriptor:
@@ -116,12 +132,18 @@ class SimPlantNode(Node):
             'realtime: write timing statistics (JSON) here at exit; empty: no file', s))
         self.declare_parameter('linger_s', 0.5, _desc(
             'after the last step keep spinning this long before exiting (s)', d))
+        self.declare_parameter('realtime_imu_rate_hz', 50.0, _desc(
+            'realtime: imu publishing rate (Hz; the Razor IMU streams at 50 Hz); 0 = every '
+            'period.  Lockstep publishes every period (the samples of the in-process loop)', d))
+        self.declare_parameter('realtime_contact_heartbeat_s', 0.02, _desc(
+            'realtime: ground_contact is published when it changes and at least this often '
+            '(s); 0 = every period.  Lockstep publishes every period', d))
         mode = str(self.get_parameter('clock_mode').value)
         if mode not in ('lockstep', 'realtime'):
             raise ParameterError(f"clock_mode: expected 'lockstep' or 'realtime', got {mode!r}")
         self.lockstep = mode == 'lockstep'
         for name in ('start_settle_s', 'start_timeout_s', 'resend_after_s', 'command_timeout_s',
-                     'linger_s'):
+                     'linger_s', 'realtime_imu_rate_hz', 'realtime_contact_heartbeat_s'):
             v = float(self.get_parameter(name).value)
             if not (math.isfinite(v) and v >= 0):
                 raise ParameterError(f'{name}: must be a finite number >= 0, got {v!r}')
@@ -161,8 +183,26 @@ class SimPlantNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, '/clock', qos) if self.lockstep else None
         self.sub_cmd = self.create_subscription(ActuatorCommand, 'actuator_command',
                                                 self._on_command, reliable(100))
+        # Messages built once and refilled per sample (publish serialises synchronously).
         self._js = JointState()
         self._js.name = ['knee', 'actuator']
+        self._gc = GroundContact()
+        self._imu = Imu()
+        self._imu.header.frame_id = 'knee'
+        self._imu.linear_acceleration_covariance[0] = -1.0
+        self._gt = ground_truth_message()
+        self._clock_msg = ClockMsg()
+        imu_rate = float(self.get_parameter('realtime_imu_rate_hz').value)
+        hb = float(self.get_parameter('realtime_contact_heartbeat_s').value)
+        self._imu_every_ns = 0 if self.lockstep or imu_rate <= 0 else int(1e9 / imu_rate)
+        self._contact_every_ns = 0 if self.lockstep or hb <= 0 else int(hb * 1e9)
+        self._imu_next_ns = 0
+        self._contact_next_ns = 0
+        self._contact_last: bool | None = None
+        self._contact_seq = self.setup.contact.tolist()
+        self._load_seq = self.setup.load.tolist()
+        self._t_seq = self.setup.t.tolist()
+        self._dist_seq = self.setup.disturbance.tolist()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # realtime bookkeeping
         self._cmd: ActuatorCommand | None = None
@@ -171,6 +211,7 @@ class SimPlantNode(Node):
         self._latency_ns: list[int] = []
         self._state_stamps: dict[int, int] = {}
         self._steady = steady
+        self._system_time = not bool(self.get_parameter('use_sim_time').value)
         self.timer = self.create_timer(0.02, self._lockstep_watch, clock=steady)
         self.get_logger().info(
             f'{mode}: scenario {sc.name}, {self.setup.steps} steps of {self.period_s * 1e3:g} ms')
@@ -183,45 +224,53 @@ class SimPlantNode(Node):
         return system_specs() + reference_specs() + run_specs()
 
     # -- publishing ---------------------------------------------------------------------------
-    def _publish_sample(self, stamp: int, measured: tuple[float, float, float]) -> None:
+    def _publish_sample(self, stamp: int, measured: tuple[float, float, float],
+                        clock: bool = False) -> None:
         s = self.plant.state
         k = self.k
         a, v, knee = measured
         knee_effort, act_effort = measured_efforts(self.stiffness, a, knee, self.applied)
-        contact = bool(self.setup.contact[k])
-        gc = GroundContact()
-        set_stamp(gc.header.stamp, stamp)
-        gc.contact = contact
-        self.pub_contact.publish(gc)
+        sec, nsec = divmod(stamp, 1_000_000_000)
+        contact = bool(self._contact_seq[k])
+        # real time: contact on change plus a heartbeat (the controller bounds its age by
+        # max_contact_age_s), imu at the IMU's rate; lockstep: every sample
+        if (not self._contact_every_ns or contact is not self._contact_last
+                or stamp >= self._contact_next_ns):
+            gc = self._gc
+            gc.header.stamp.sec, gc.header.stamp.nanosec = sec, nsec
+            gc.contact = contact
+            self.pub_contact.publish(gc)
+            self._contact_last = contact
+            self._contact_next_ns = stamp + self._contact_every_ns
         js = self._js
-        set_stamp(js.header.stamp, stamp)
+        js.header.stamp.sec, js.header.stamp.nanosec = sec, nsec
         js.position = [knee, a]
         js.velocity = [s.knee_velocity, v]
         js.effort = [knee_effort, act_effort]
         self.pub_js.publish(js)
-        imu = Imu()
-        set_stamp(imu.header.stamp, stamp)
-        imu.header.frame_id = 'knee'
-        qx, qy, qz, qw = axis_angle_quaternion(knee)
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = \
-            qx, qy, qz, qw
-        imu.angular_velocity.y = s.knee_velocity
-        imu.linear_acceleration_covariance[0] = -1.0
-        self.pub_imu.publish(imu)
+        if clock:
+            self._publish_clock(stamp)
+        if not self._imu_every_ns or stamp >= self._imu_next_ns:
+            imu = self._imu
+            imu.header.stamp.sec, imu.header.stamp.nanosec = sec, nsec
+            o = imu.orientation
+            o.x, o.y, o.z, o.w = axis_angle_quaternion(knee)
+            imu.angular_velocity.y = s.knee_velocity
+            self.pub_imu.publish(imu)
+            if self._imu_every_ns:  # on the IMU's own grid; after a stall from now
+                nxt = self._imu_next_ns + self._imu_every_ns
+                self._imu_next_ns = nxt if nxt > stamp else stamp + self._imu_every_ns
         if self.pub_truth is not None:
-            gt = Float64MultiArray()
-            gt.layout.dim = [MultiArrayDimension(label=','.join(GROUND_TRUTH_FIELDS),
-                                                 size=len(GROUND_TRUTH_FIELDS),
-                                                 stride=len(GROUND_TRUTH_FIELDS))]
-            gt.data = [float(self.setup.t[k]), s.actuator_angle, s.actuator_velocity,
+            gt = self._gt
+            gt.data = [self._t_seq[k], s.actuator_angle, s.actuator_velocity,
                        s.knee_angle, s.knee_velocity, s.spring_torque, s.load_torque,
-                       float(self.setup.disturbance[k]), s.brake_activation, float(s.locked),
-                       self.applied, float(k)]
+                       self._dist_seq[k], s.brake_activation, float(s.locked),
+                       self.applied, float(k), float(sec), float(nsec)]
             self.pub_truth.publish(gt)
 
     def _publish_clock(self, ns: int) -> None:
-        msg = ClockMsg()
-        set_stamp(msg.clock, ns)
+        msg = self._clock_msg
+        msg.clock.sec, msg.clock.nanosec = divmod(ns, 1_000_000_000)
         self.pub_clock.publish(msg)
 
     # -- lockstep -----------------------------------------------------------------------------
@@ -277,8 +326,9 @@ class SimPlantNode(Node):
         stamp = self.k * self.period_ns
         if not resend:
             self._measured = self.sensors.measure(self.plant.state)
-        self._publish_clock(stamp)
-        self._publish_sample(stamp, self._measured)
+        # the controller's inputs first (contact, joint state: the critical path), then /clock
+        # (the reference is a sample ahead, the recorder logs it), imu and the ground truth
+        self._publish_sample(stamp, self._measured, clock=True)
         self._sent_wall = time.monotonic()
 
     def _on_command(self, msg: ActuatorCommand) -> None:
@@ -286,7 +336,7 @@ class SimPlantNode(Node):
             self._lockstep_command(msg)
         else:
             self._cmd = msg
-            arrival = self.get_clock().now().nanoseconds
+            arrival = self._now_ns()
             self._cmd_arrival_ns = arrival
             self._latency_ns.append(arrival - stamp_ns(msg.header.stamp))
 
@@ -296,8 +346,8 @@ class SimPlantNode(Node):
             return
         torque, brake = self._safe(msg)
         k = self.k
-        self.plant.advance(self.period_s, torque, brake, float(self.setup.load[k]),
-                           float(self.setup.load[k + 1]))
+        self.plant.advance(self.period_s, torque, brake, self._load_seq[k],
+                           self._load_seq[k + 1])
         self.applied = torque
         self.k += 1
         if self.k >= self.setup.steps or diverged(self.plant.state):
@@ -308,6 +358,13 @@ class SimPlantNode(Node):
             self.finished = True
             return
         self._lockstep_publish()
+
+    def _now_ns(self) -> int:
+        """The node clock (ROS time) in ns; without sim time that is the system clock, read
+        directly (an rclpy Clock.now() costs a Time object per call)."""
+        if self._system_time:
+            return time.time_ns()
+        return self.get_clock().now().nanoseconds
 
     @staticmethod
     def _safe(msg: ActuatorCommand | None) -> tuple[float, bool]:
@@ -322,13 +379,13 @@ class SimPlantNode(Node):
             return
         wall = time.monotonic_ns()
         self._tick_wall.append(wall)
-        now = self.get_clock().now().nanoseconds
+        now = self._now_ns()
         if self.k > 0:
             cmd = self._cmd if now - self._cmd_arrival_ns <= self.command_timeout_ns else None
             torque, brake = self._safe(cmd)
             k = self.k - 1
-            self.plant.advance(self.period_s, torque, brake, float(self.setup.load[k]),
-                               float(self.setup.load[k + 1]))
+            self.plant.advance(self.period_s, torque, brake, self._load_seq[k],
+                               self._load_seq[k + 1])
             self.applied = torque
             if self.k >= self.setup.steps or diverged(self.plant.state):
                 self._loop_wall = time.monotonic() - self._loop_start

@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib
 import json
 import signal
+import struct
 import sys
 import time
 from collections.abc import Callable
@@ -185,6 +186,10 @@ class RecorderNode(Node):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+        clock_name = self._resolve_name('/clock')
+        self._clock_topic = clock_name if type_of.get(clock_name) == \
+            'rosgraph_msgs/msg/Clock' else None
+        self._sim_ns = 0
         self._subscriptions_raw = [
             self.create_subscription(classes[name], name, self._make_callback(name), qos,
                                      raw=True)
@@ -245,13 +250,37 @@ class RecorderNode(Node):
         return out
 
     def _make_callback(self, name: str) -> Callable[[bytes], None]:
+        """Log time = receive time (system clock), or sim time with use_sim_time.  Sim time is
+        taken from the recorded /clock itself when /clock is one of the topics (the same value
+        rclpy's TimeSource gives, without an rclpy Time object per message); else from the
+        node clock."""
         clock = self.get_clock()
         write = self.recorder.write
+        if not bool(self.get_parameter('use_sim_time').value):
+            now_ns = time.time_ns  # ROS time without sim time is the system clock
 
-        def callback(data: bytes) -> None:
-            stamp = clock.now().nanoseconds   # receive time, or /clock time with use_sim_time
+            def callback(data: bytes) -> None:
+                stamp = now_ns()
+                write(name, data, stamp, stamp)
+            return callback
+        if self._clock_topic is not None:
+            if name == self._clock_topic:
+                def on_clock(data: bytes) -> None:
+                    ns = clock_cdr_ns(data)
+                    if ns is not None:
+                        self._sim_ns = ns
+                    write(name, data, self._sim_ns, self._sim_ns)
+                return on_clock
+
+            def callback_sim(data: bytes) -> None:
+                stamp = self._sim_ns
+                write(name, data, stamp, stamp)
+            return callback_sim
+
+        def callback_clock(data: bytes) -> None:
+            stamp = clock.now().nanoseconds   # /clock time (TimeSource)
             write(name, data, stamp, stamp)
-        return callback
+        return callback_clock
 
     # -- shutdown ----------------------------------------------------------------------------
     def close(self) -> None:
@@ -265,6 +294,16 @@ class RecorderNode(Node):
             self.get_logger().info(
                 f'closed {self.recorder.path}: {sum(counts.values())} messages ('
                 + ', '.join(f'{k}: {v}' for k, v in counts.items()) + ')')
+
+
+def clock_cdr_ns(data: bytes) -> int | None:
+    """sim time (ns) of a raw rosgraph_msgs/Clock CDR message: encapsulation header (4 bytes,
+    byte 1 = 0 big / 1 little endian), then builtin_interfaces/Time (int32 sec, uint32 nanosec).
+    None for a malformed message."""
+    if len(data) < 12:
+        return None
+    sec, nsec = struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
+    return sec * 1_000_000_000 + nsec
 
 
 def _make_executor() -> Executor:

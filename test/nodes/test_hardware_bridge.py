@@ -367,16 +367,13 @@ def test_rig_params_file_is_complete_and_valid() -> None:
 
 
 def test_runner_parameters_for_the_bridge_scenarios() -> None:
-    from csea_ros.nodes.hardware_bridge_node import (
-        PARAMS,
-        load_bridge_scenario,
-        runner_parameters,
-        scenario_plant,
-    )
+    from csea_ros.model.scenario import load_scenario
+    from csea_ros.nodes.hardware_bridge_node import PARAMS, runner_parameters, scenario_plant
 
     for name in ('bench_sine_bridge', 'bench_gait_bridge'):
         assert scenario_plant(name) == 'bridge'
-        sc = load_bridge_scenario(name, [('cycles', 2)])
+        sc = load_scenario(name, [('cycles', 2)])
+        assert sc.plant == 'bridge'
         p = runner_parameters(sc)
         assert p['simulated_devices'] is True and p['sim.scenario'] == ''
         assert p['sim.duration_s'] == sc.run_duration_s
@@ -407,14 +404,15 @@ def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_pat
     import yaml
     from std_msgs.msg import Float64MultiArray
 
+    from csea_ros.model.scenario import load_scenario
     from csea_ros.model.simulation import simulate, summarise
     from csea_ros.nodes.common import nest, scenario_to_values
-    from csea_ros.nodes.hardware_bridge_node import load_bridge_scenario, runner_parameters
+    from csea_ros.nodes.hardware_bridge_node import runner_parameters
     from csea_ros.nodes.sim_plant_node import GROUND_TRUTH_FIELDS
 
     sets = [('cycles', 3), ('params.controller.max_state_age_s', 0.05),
             ('params.controller.max_reference_age_s', 0.05)]
-    sc = load_bridge_scenario('bench_sine_bridge', sets)
+    sc = load_scenario('bench_sine_bridge', sets)
     shared = scenario_to_values(sc)
     shared.update({'use_sim_time': False, 'lockstep': False})
     doc = {'/**': {'ros__parameters': nest(shared)},
