@@ -345,7 +345,8 @@ def _bin(v: np.ndarray, tau: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray,
 
 def fit_friction(velocity: np.ndarray, friction_torque_nm: np.ndarray, *,
                  min_speed_rad_per_s: float = 0.05, bins: int = 120) -> FrictionFit:
-    """Eq 7.3 fitted to inverse-dynamics data, all five coefficients bounded to >= 0 (Eq 7.4).
+    """Eq 7.3 fitted to inverse-dynamics data, all five coefficients bounded to >= 0 (Eq 7.4)
+    and the decay rates to <= 1 / ``min_speed_rad_per_s``.
 
     Samples below ``min_speed_rad_per_s`` are left out (stick-slip: the velocity is not the
     one the friction sees).  The data are binned by velocity (median per bin) so that the slow
@@ -377,11 +378,18 @@ def fit_friction(velocity: np.ndarray, friction_torque_nm: np.ndarray, *,
     slow = mag[speed <= np.quantile(speed, 0.1)]
     x0 = np.array([0.1 * float(np.median(slow)), 0.9 * float(np.median(slow)),
                    max(float(np.max(mag)) - float(np.median(slow)), 0.1), 1.0, 1.0])
+    # Bounds: every coefficient >= 0 (passivity, Eq 7.4); the decay rates beta_1, beta_2 at most
+    # 1 / min_speed, so neither exponential can do all its work below the slowest measured speed,
+    # where no data constrain it (unbounded, a fit may put a large alpha_1 with a huge beta_1
+    # there: invisible in the data, but a large compensation torque near standstill).
+    beta_max = 1.0 / min_speed_rad_per_s
+    upper = np.array([np.inf, np.inf, np.inf, beta_max, beta_max])
+    x0[3:] = np.minimum(x0[3:], 0.5 * beta_max)
     best = None
-    for scale in (1.0, 0.3, 3.0):  # a few starts: Eq 7.3 has flat directions on short ranges
+    for scale in (1.0, 0.3, 1.9):  # a few starts: Eq 7.3 has flat directions on short ranges
         start = x0.copy()
-        start[3:] *= scale
-        res = least_squares(residual, start, bounds=(np.zeros(5), np.full(5, np.inf)),
+        start[3:] = np.minimum(start[3:] * scale, 0.99 * beta_max)
+        res = least_squares(residual, start, bounds=(np.zeros(5), upper),
                             method='trf', x_scale='jac', xtol=1e-12, ftol=1e-12, max_nfev=5000)
         if best is None or res.cost < best.cost:
             best = res
