@@ -95,6 +95,9 @@ def test_friction_fit_recovers_the_curve_and_stays_passive() -> None:
                fr.viscous_rate_s_per_rad) >= 0.0  # Eq 7.4
     err = np.abs(friction_torque(SPEEDS, fr) - friction_torque(SPEEDS, FR))
     assert err.max() < 0.05
+    # no breakaway hidden below the slowest data (it would be compensated near standstill)
+    assert max(fr.breakaway_decay_s_per_rad, fr.viscous_rate_s_per_rad) <= 1 / 0.05 + 1e-9
+    assert fr.static_nm == pytest.approx(FR.static_nm, rel=0.1)
     # data that want a negative coefficient (friction falling with speed) stay bounded
     fit = idn.fit_friction(v, 3.0 - 0.5 * np.abs(v) * np.sign(v) + 0 * v)
     assert min(getattr(fit.friction, f) for f in ('coulomb_nm', 'breakaway_nm', 'viscous_nm',
