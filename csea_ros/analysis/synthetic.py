@@ -45,10 +45,21 @@ TOPICS = {
     'sim/ground_truth': 'std_msgs/msg/Float64MultiArray',
     '/clock': 'rosgraph_msgs/msg/Clock',
 }
-# Order of sim/ground_truth data (csea_ros.nodes.sim_plant_node.GROUND_TRUTH_FIELDS).
-GROUND_TRUTH_FIELDS = ('t_s', 'actuator_angle', 'actuator_velocity', 'knee_angle',
-                       'knee_velocity', 'spring_torque', 'load_torque', 'disturbance_torque',
-                       'brake_activation', 'brake_locked', 'applied_torque', 'step')
+
+
+def _ground_truth_fields() -> tuple[str, ...]:
+    """Order of sim/ground_truth data: the sim_plant node's own table when it imports (it needs
+    rclpy), else the same fields as of this writing."""
+    try:
+        from ..nodes.sim_plant_node import GROUND_TRUTH_FIELDS as fields
+        return tuple(fields)
+    except ImportError:
+        return ('t_s', 'actuator_angle', 'actuator_velocity', 'knee_angle', 'knee_velocity',
+                'spring_torque', 'load_torque', 'disturbance_torque', 'brake_activation',
+                'brake_locked', 'applied_torque', 'step', 'stamp_sec', 'stamp_nanosec')
+
+
+GROUND_TRUTH_FIELDS = _ground_truth_fields()
 _PRIM = {'bool': ('u1', 1), 'byte': ('u1', 1), 'char': ('u1', 1), 'int8': ('i1', 1),
          'uint8': ('u1', 1), 'int16': ('<i2', 2), 'uint16': ('<u2', 2), 'int32': ('<i4', 4),
          'uint32': ('<u4', 4), 'int64': ('<i8', 8), 'uint64': ('<u8', 8),
@@ -188,7 +199,11 @@ def encode_run(log: RunLog) -> dict[str, tuple[str, np.ndarray]]:
          'orientation.w': np.cos(0.5 * knee), 'angular_velocity.y': c['knee_velocity'],
          'linear_acceleration_covariance[0]': -1.0})
     truth = {'t_s': c['t_s'], 'applied_torque': c['torque_command'],
-             'step': np.arange(n, dtype=float)}
+             'step': np.arange(n, dtype=float), 'stamp_sec': (ns // 1_000_000_000).astype(float),
+             'stamp_nanosec': (ns % 1_000_000_000).astype(float)}
+    missing = [f for f in GROUND_TRUTH_FIELDS if f not in truth and f not in c]
+    if missing:
+        raise KeyError(f'sim/ground_truth fields without a source in the run log: {missing}')
     gt = CdrLayout(TOPICS['sim/ground_truth'],
                    {'layout.dim[0].label': ','.join(GROUND_TRUTH_FIELDS)},
                    {'layout.dim': 1, 'data': len(GROUND_TRUTH_FIELDS)})

@@ -249,3 +249,14 @@ def test_streamed_truncated_run_is_partial(gait_fsm_mcap, tmp_path) -> None:
     s = json.loads(out.read_text())
     assert s['recording']['truncated'] and s['recording']['read'] == 'stream'
     assert 0 < s['samples'] < 8000
+
+
+def test_synthetic_recording_follows_csea_run() -> None:
+    """The test recordings use csea-run's topics and types and the plant's truth layout."""
+    from csea_ros.analysis import synthetic
+    from csea_ros.cli.run import RECORD_TOPICS
+    for topic, type_name in synthetic.TOPICS.items():
+        assert RECORD_TOPICS.get(topic) == type_name, topic
+    pytest.importorskip('rclpy')
+    from csea_ros.nodes.sim_plant_node import GROUND_TRUTH_FIELDS
+    assert synthetic.GROUND_TRUTH_FIELDS == tuple(GROUND_TRUTH_FIELDS)
