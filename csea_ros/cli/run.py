@@ -69,6 +69,8 @@ EXIT_STABLE, EXIT_UNSTABLE, EXIT_INPUT, EXIT_TIMEOUT = 0, 1, 2, 3
 # after it plus BRIDGE_SETTLE_S.
 READY_LOG = 'ready: '
 BRIDGE_SETTLE_S = 1.0
+REALTIME_NICE = 5
+END_HOLD_PERIODS = 10  # real-time analysis, see hold_on_grid
 
 
 class RunError(RuntimeError):
@@ -177,13 +179,17 @@ class Child:
 
 
 def start_child(name: str, module: str, params_file: Path, log_dir: Path,
-                env: dict[str, str], extra: list[str] | None = None) -> Child:
+                env: dict[str, str], extra: list[str] | None = None, nice: int = 0) -> Child:
     log_path = log_dir / f'{name}.log'
     log = open(log_path, 'wb')  # noqa: SIM115 - closed in stop_children
     cmd = [sys.executable, '-m', module, '--ros-args', '--params-file', str(params_file),
            *(extra or [])]
+
+    def lower_priority() -> None:  # in the child, before exec
+        os.nice(nice)
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lower_priority if nice > 0 else None)
     return Child(name, proc, log_path, log)
 
 
@@ -270,6 +276,11 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     if timeout_s is None:
         timeout_s = 60.0 + (40.0 if mode == 'lockstep' else 2.0) * duration
     bridge = scenario.plant == 'bridge'
+
+    def nice(name: str) -> int:
+        """Real time: the nodes off the control path (gait_phase at <= 100 Hz, the recorder with
+        its deep reliable queues) yield the CPU to plant, controller and reference."""
+        return REALTIME_NICE if mode != 'lockstep' and name in ('gait_phase', 'recorder') else 0
     plant_name = 'hardware_bridge' if bridge else 'sim_plant'
     children: list[Child] = []
     t0 = time.monotonic()
@@ -279,9 +290,9 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             # else first, the recorder subscribed, then the bridge.
             for name in NODES[1:]:
                 children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
-                                            out_dir, env))
+                                            out_dir, env, nice=nice(name)))
             recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
-                                   params_file, out_dir, env)
+                                   params_file, out_dir, env, nice=nice('recorder'))
             children.append(recorder)
             wait_log(recorder, 'recording', t0 + 30.0, children)
             for c in children[:-1]:
@@ -296,13 +307,13 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             children.append(plant)
             for name in NODES[1:]:
                 children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
-                                            out_dir, env))
+                                            out_dir, env, nice=nice(name)))
             # Last, once the plant's publishers exist, so that the graph already shows the
             # topics whose type it has to discover; the plant does not start before the
             # recorder has subscribed.
             wait_log(plant, 'steps of', t0 + 30.0, children)
             recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
-                                   params_file, out_dir, env)
+                                   params_file, out_dir, env, nice=nice('recorder'))
             children.append(recorder)
         deadline = t0 + timeout_s
         cpu: dict[str, tuple[float, float]] = {}
@@ -372,8 +383,8 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
     rows = sorted(s for s in idx_cmd if s in idx_js)
     realtime = bool(run.series('joint_states', 'header.stamp')[1].size and rows
                     and rows[0] >= 1e15)
-    if realtime:
-        t_rows = (np.array(rows, dtype=np.int64) - rows[0])  # real time: relative to start
+    if realtime:  # relative to the plant's first sample
+        t_rows = np.array(rows, dtype=np.int64) - min(rows[0], int(js_st.min()))
     else:
         t_rows = np.array(rows, dtype=np.int64)
     k = np.rint(t_rows / period_ns).astype(np.int64)
@@ -384,6 +395,7 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
     cols: dict[str, np.ndarray] = {c: np.full(n, np.nan) for c in LOG_COLUMNS}
     cols['t_s'] = k * period
     cols['cycle_index'] = np.full(n, -1.0)  # rows before the first reference: no cycle
+    row_cycle_period = np.full(n, math.inf)
     ic = np.array([idx_cmd[r] for r in rows], dtype=np.int64)
     ij = np.array([idx_js[r] for r in rows], dtype=np.int64)
 
@@ -434,6 +446,7 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
                              ref['actuator_acceleration'][m]),
                             ref['progress'][m], per if per > 0 else math.inf)
         rp = advance_reference(rp, (r - int(sorted_st[j])) * 1e-9)
+        row_cycle_period[i] = rp.cycle_period_s
         cols['knee_angle_d'][i], cols['knee_velocity_d'][i] = rp.knee[0], rp.knee[1]
         (cols['actuator_angle_d'][i], cols['actuator_velocity_d'][i],
          cols['actuator_acceleration_d'][i]) = rp.actuator
@@ -472,7 +485,47 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
         cols['actuator_angle'] = cols['actuator_angle_measured']
         cols['actuator_velocity'] = cols['actuator_velocity_measured']
         cols['knee_angle'] = cols['knee_angle_measured']
+    if realtime:
+        return hold_on_grid(cols, k, steps, period, row_cycle_period)
     return cols
+
+
+def hold_on_grid(cols: dict[str, np.ndarray], k: np.ndarray, steps: int, period_s: float,
+                 cycle_period_s: np.ndarray) -> dict[str, np.ndarray]:
+    """Real time: the rows on the control-period grid k T (k = 0 .. steps - 1 from the plant's
+    first sample), each grid point the newest complete row at or before it (zero-order hold, as
+    the plant holds a command until the next one).  A real-time controller answers fewer samples
+    than the plant takes (best-effort newest-only input, stalls), so the raw rows have gaps; the
+    evaluation expects one row per period.  Complete = every column the evaluation needs is
+    finite (rows before the first reference are left out); grid points before the first
+    complete row are dropped, none is held past the last row by more than one period (except
+    into the last END_HOLD_PERIODS periods of the run, which the plant ends without waiting
+    for answers).  Every held row keeps its own error (truth and reference at its stamp), so
+    holding adds no error; missed periods are in
+    ``graph.plant_timing``."""
+    from ..model.evaluation import REQUIRED_COLUMNS
+    need = [c for c in REQUIRED_COLUMNS if c in cols and c != 'cycle_index']
+    ok = np.ones(k.size, dtype=bool)
+    for c in need:
+        ok &= np.isfinite(np.asarray(cols[c], dtype=float))
+    src = np.flatnonzero(ok)
+    if src.size == 0:
+        return cols
+    ks = k[src]
+    grid = np.arange(steps, dtype=np.int64)
+    j = np.searchsorted(ks, grid, side='right') - 1
+    # the plant stops within a period of the end, its last samples unanswered: the last row is
+    # held to the end of the run when it is that close (a gap inside the run is not filled)
+    tail = steps - 1 if ks[-1] >= steps - 1 - END_HOLD_PERIODS else ks[-1] + 1
+    keep = (j >= 0) & (grid <= tail)
+    sel = src[j[keep]]
+    out = {c: np.asarray(v)[sel] for c, v in cols.items()}
+    out['t_s'] = grid[keep] * period_s
+    per = np.asarray(cycle_period_s, dtype=float)[sel]
+    periodic = np.isfinite(per) & (per > 0)
+    out['cycle_index'] = np.where(periodic, np.floor(out['t_s'] / np.where(periodic, per, 1.0)),
+                                  0.0)
+    return out
 
 
 def analyse(mcap: Path, scenario: Scenario) -> tuple[dict, RunLog, Any]:

@@ -446,6 +446,7 @@ def main_for(node_factory: Callable[[], Any], name: str, doc: str,
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
+            wait_for_acks(node, ACK_TIMEOUT_S)
             executor.remove_node(node)
             executor.shutdown()
         return status
@@ -456,6 +457,31 @@ def main_for(node_factory: Callable[[], Any], name: str, doc: str,
             rclpy.shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+# Longest wait at exit for the reliable readers (the recorder) to acknowledge every sample.
+ACK_TIMEOUT_S = 5.0
+
+
+def wait_for_acks(node: Any, timeout_s: float) -> bool:
+    """Before a node exits: wait until every reliable reader of each of its publishers has
+    acknowledged every sample (a recorder that lags behind a fast lockstep loop still gets the
+    tail: a sample not yet delivered is lost once its writer is gone).  Bounded by ``timeout_s``
+    in total; True when all were acknowledged."""
+    import time
+
+    from rclpy.duration import Duration
+    end = time.monotonic() + timeout_s
+    ok = True
+    for pub in list(getattr(node, 'publishers', [])):
+        left = end - time.monotonic()
+        if left <= 0:
+            return False
+        try:
+            ok = bool(pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))) and ok
+        except Exception:  # a publisher already destroyed, an rmw without the call
+            continue
+    return ok
 
 
 def make_executor() -> Any:

@@ -68,7 +68,6 @@ from .common import (
     latest_only,
     main_for,
     reliable,
-    set_stamp,
     stamp_ns,
     system_specs,
     unflatten,
@@ -135,6 +134,10 @@ class ImpedanceControllerNode(Node):
         self.matcher = StampMatcher(('joint_states', 'ground_contact', 'reference'))
         self.answered: dict[int, tuple[ActuatorCommand, ControllerState]] = {}
         self.last_stepped_ns = -1
+        # outputs built once and refilled (publish serialises synchronously)
+        self._cmd_msg = ActuatorCommand()
+        self._state_msg = ControllerState()
+        self._safe_state_msg = ControllerState()
         self.last_output_ns = 0
         qos_in = reliable(LOCKSTEP_DEPTH) if self.lockstep else latest_only()
         depth = LOCKSTEP_DEPTH if self.lockstep else 100
@@ -297,15 +300,16 @@ class ImpedanceControllerNode(Node):
     def _publish(self, t_ns: int, out: ControlOutput, meas: Measurement) -> None:
         mode = ActuatorCommand.MODE_BRAKE if out.fsm_state == FsmState.STANCE else \
             ActuatorCommand.MODE_IMPEDANCE
-        cmd = ActuatorCommand()
-        set_stamp(cmd.header.stamp, t_ns)
+        cmd = self._cmd_msg
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        cmd.header.stamp.sec, cmd.header.stamp.nanosec = sec, nsec
         cmd.motor_torque = float(out.torque_nm)
         cmd.brake_engage = bool(out.brake_engage)
         cmd.mode = mode
         cmd.fsm_state = int(out.fsm_state)
         self.pub_cmd.publish(cmd)
-        st = ControllerState()
-        st.header.stamp = cmd.header.stamp
+        st = self._state_msg  # every field set below (fault_reason stays empty)
+        st.header.stamp.sec, st.header.stamp.nanosec = sec, nsec
         st.fsm_state = int(out.fsm_state)
         st.brake_engaged = bool(out.brake_engage)
         st.knee_error = float(out.knee_error)
@@ -329,15 +333,16 @@ class ImpedanceControllerNode(Node):
 
     def _publish_safe(self, t_ns: int, code: int, reason: str, _unused: Any) -> None:
         brake = {'release': False, 'engage': True, 'hold': self.last_brake}[self.fault_brake]
-        cmd = ActuatorCommand()
-        set_stamp(cmd.header.stamp, t_ns)
+        cmd = self._cmd_msg
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        cmd.header.stamp.sec, cmd.header.stamp.nanosec = sec, nsec
         cmd.motor_torque = 0.0
         cmd.brake_engage = bool(brake)
         cmd.mode = ActuatorCommand.MODE_FAULT
         cmd.fsm_state = int(self.controller.fsm.state)
         self.pub_cmd.publish(cmd)
-        st = ControllerState()
-        st.header.stamp = cmd.header.stamp
+        st = self._safe_state_msg  # the figures stay 0 in the safe state
+        st.header.stamp.sec, st.header.stamp.nanosec = sec, nsec
         st.fsm_state = cmd.fsm_state
         st.brake_engaged = cmd.brake_engage
         st.fault_code = int(code)
@@ -349,9 +354,9 @@ class ImpedanceControllerNode(Node):
     def _remember(self, t_ns: int, cmd: ActuatorCommand, st: ControllerState) -> None:
         self.last_output_ns = time.monotonic_ns()
         if self.lockstep:
-            self.answered[t_ns] = (cmd, st)
-            if len(self.answered) > 16:
-                del self.answered[min(self.answered)]
+            # the plant repeats only the sample it waits for, the one answered last; the message
+            # objects are reused, so only the last answer is kept
+            self.answered = {t_ns: (cmd, st)}
 
 
 def main(args: list[str] | None = None) -> int:

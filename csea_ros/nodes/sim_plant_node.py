@@ -20,13 +20,16 @@ Clock modes (``clock_mode``, read-only):
   sample; the controller answers a repeated sample with the command it already computed).
   After the last step it publishes ``/clock`` = duration and exits 0 (after ``linger_s``).
 * ``realtime``: a wall-clock timer at the control rate (stand-in for hardware), started once
-  ``wait_for`` holds (like lockstep).  Each tick
-  advances one period with the newest command; a command older than ``command_timeout_s``
-  (or none) is replaced by the safe state: zero torque, brake released (the specimen's brake is
-  energised = locked and releases on power loss, so this is what a dead controller gets).  Stamps
-  are the node's clock.  ``imu`` goes out at ``realtime_imu_rate_hz`` (50 Hz, the Razor's
-  rate) and ``ground_contact`` when it changes plus every ``realtime_contact_heartbeat_s``
-  (the controller bounds the contact's age by its ``max_contact_age_s``).  Timing figures
+  ``wait_for`` holds (like lockstep).  Each tick advances the plant by the wall time since the
+  previous tick (:class:`~csea_ros.hardware.plant_shaft.PlantShaft` with a clock, in period-sized
+  chunks, a gap capped at 50 ms: a late tick holds the command longer, as on the bench, and
+  the plant keeps time with the reference) with the newest command; a command older than
+  ``command_timeout_s`` (or none) is replaced by the safe state: zero torque, brake released
+  (the specimen's brake is energised = locked and releases on power loss, so this is what a dead
+  controller gets).  Stamps are the node's clock.  ``imu`` goes out at ``realtime_imu_rate_hz``
+  (50 Hz, the Razor's rate) and ``ground_contact`` when it changes plus every
+  ``realtime_contact_heartbeat_s`` (the controller bounds the contact's age by its
+  ``max_contact_age_s``).  Timing figures
   (period jitter, missed periods, sensor-to-command latency = command arrival minus the stamp of
   the state it answers) are written to ``stats_path`` at exit (lockstep: loop wall time and
   real-time factor).
@@ -67,6 +70,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from ..hardware.plant_shaft import PlantShaft
 from ..model.params import ParameterError
 from ..model.plant_io import axis_angle_quaternion, measured_efforts
 from ..model.simulation import RunSetup, diverged, prepare_run
@@ -212,6 +216,12 @@ class SimPlantNode(Node):
         self._state_stamps: dict[int, int] = {}
         self._steady = steady
         self._system_time = not bool(self.get_parameter('use_sim_time').value)
+        # real time: the plant integrates wall time (PlantShaft with a clock, like the bridge's
+        # simulated drive), sample index = plant time / T
+        self._duration_s = self.setup.steps * self.period_s
+        self._rt_index = 0
+        self.shaft = None if self.lockstep else PlantShaft(
+            self.plant, self.setup.load, self.period_s, clock=time.monotonic, max_gap_s=0.05)
         self.timer = self.create_timer(0.02, self._lockstep_watch, clock=steady)
         self.get_logger().info(
             f'{mode}: scenario {sc.name}, {self.setup.steps} steps of {self.period_s * 1e3:g} ms')
@@ -227,7 +237,7 @@ class SimPlantNode(Node):
     def _publish_sample(self, stamp: int, measured: tuple[float, float, float],
                         clock: bool = False) -> None:
         s = self.plant.state
-        k = self.k
+        k = self.k if self.lockstep else self._rt_index
         a, v, knee = measured
         knee_effort, act_effort = measured_efforts(self.stiffness, a, knee, self.applied)
         sec, nsec = divmod(stamp, 1_000_000_000)
@@ -383,14 +393,16 @@ class SimPlantNode(Node):
         if self.k > 0:
             cmd = self._cmd if now - self._cmd_arrival_ns <= self.command_timeout_ns else None
             torque, brake = self._safe(cmd)
-            k = self.k - 1
-            self.plant.advance(self.period_s, torque, brake, self._load_seq[k],
-                               self._load_seq[k + 1])
+            # the wall time since the last tick (a late tick holds the command longer, as on
+            # the bench; capped): the plant keeps time with the reference and the controller
+            self.shaft.advance(torque, brake, self.period_s)
             self.applied = torque
-            if self.k >= self.setup.steps or diverged(self.plant.state):
+            if self.shaft.time_s >= self._duration_s - 0.5 * self.period_s or \
+                    diverged(self.plant.state):
                 self._loop_wall = time.monotonic() - self._loop_start
                 self.finished = True
                 return
+        self._rt_index = min(int(round(self.shaft.time_s / self.period_s)), self.setup.steps)
         measured = self.sensors.measure(self.plant.state)
         self._publish_sample(now, measured)
         self.k += 1

@@ -306,6 +306,26 @@ def clock_cdr_ns(data: bytes) -> int | None:
     return sec * 1_000_000_000 + nsec
 
 
+DRAIN_QUIET_S = 0.3
+DRAIN_MAX_S = 10.0
+
+
+def drain(executor: Executor, node: RecorderNode) -> None:
+    """After SIGINT/SIGTERM: write what is still queued (the reader histories of a recorder
+    that lags behind a fast loop) until nothing has arrived for DRAIN_QUIET_S, at most
+    DRAIN_MAX_S, then close."""
+    end = time.monotonic() + DRAIN_MAX_S
+    last_total, last_change = -1, time.monotonic()
+    while rclpy.ok() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+        total = sum(node.recorder.message_counts.values())
+        now = time.monotonic()
+        if total != last_total:
+            last_total, last_change = total, now
+        elif now - last_change >= DRAIN_QUIET_S:
+            return
+
+
 def _make_executor() -> Executor:
     try:
         from rclpy.experimental import EventsExecutor  # Kilted, recent Jazzy
@@ -344,6 +364,7 @@ def main(args: list[str] | None = None) -> int:
             while stop['signal'] is None and rclpy.ok():
                 executor.spin_once(timeout_sec=0.05)
                 node.recorder.tick()
+            drain(executor, node)
         except Exception as err:  # disk full, ...: keep what is written, exit non-zero
             print(f'[recorder] error while recording: {err!r}', file=sys.stderr, flush=True)
             status = EXIT_RUNTIME_ERROR
