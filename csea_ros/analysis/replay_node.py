@@ -12,7 +12,8 @@ message package: ``sensor_msgs/msg/JointState`` -> ``sensor_msgs.msg.JointState`
 decoded or re-encoded, so the subscribers see exactly what the recorder received, header stamps
 included.  Timing: message i is due at start + (t_i - t_first) / rate on the steady clock, with
 t the recorder's log time (the recorded sim time of a lockstep run); a 1 ms timer publishes what
-is due.  Topic names are published relative to the node's namespace (``/joint_states`` ->
+is due; at the end the node logs its lateness against the schedule (median, p99, max).
+Topic names are published relative to the node's namespace (``/joint_states`` ->
 ``joint_states``), except ``/clock``, so ``__ns`` and remapping work; topics whose type is not
 installed are skipped with a warning.
 
@@ -29,6 +30,7 @@ import importlib
 import math
 import time
 import warnings
+from array import array
 from typing import Any
 
 import numpy as np
@@ -151,6 +153,7 @@ class ReplayNode(Node):
         self.cursor = 0
         self.loops = 0
         self.published = 0
+        self.lateness_us = array('i')  # publish time minus due time, per message
         self.finished = False
         self.linger_s = 0.5
         self.exit_status = 0
@@ -216,6 +219,7 @@ class ReplayNode(Node):
             k = int(sch.topic[self.cursor])
             data = self.run.data[self.names[k]]
             self.publishers_[k].publish(data.payload(int(sch.index[self.cursor])))
+            self.lateness_us.append(min((time.monotonic_ns() - due) // 1000, 2 ** 31 - 1))
             self.cursor += 1
             self.published += 1
         if self.cursor >= n:
@@ -225,7 +229,11 @@ class ReplayNode(Node):
                 self.start_ns = time.monotonic_ns()
             else:
                 self.finished = True
-                self.get_logger().info(f'done: {self.published} messages published')
+                late = np.frombuffer(self.lateness_us, dtype=np.int32) / 1000.0
+                self.get_logger().info(
+                    f'done: {self.published} messages published; lateness against the '
+                    f'schedule ms: median {np.median(late):.3f} p99 '
+                    f'{np.percentile(late, 99):.3f} max {late.max():.3f}')
 
 
 def main(args: list[str] | None = None) -> int:
