@@ -9,6 +9,13 @@ seed: 0
 sweep: {key: reference.cycle_period_s, values: [10.0, 5.0, 3.33, 2.5, 2.0]}
 plant: bridge  # csea-run: hardware_bridge with simulated devices instead of sim_plant (real time)
 overrides:
-  # real time on a shared 2-core machine: stalls of tens of ms happen; the bridge's own
-  # watchdogs (command 0.3 s, IMU 0.3 s) still bound a dead graph
-  controller: {max_state_age_s: 0.05, max_reference_age_s: 0.05}
+  # 250 Hz, not the bench's 1 kHz: through the bridge (python-can virtual bus + pty IMU + the
+  # simulated EPOS in one Python process, plus 4 more node processes) a 2-core machine under
+  # load (average ~3) reached 586 SYNC/s at 1 kHz (1.5 deg max knee error), 412/s at 500 Hz
+  # (2.1 deg) and 223/s at 250 Hz (1.5 deg, fewest missed periods); in process the rate costs
+  # nothing (0.110 / 0.108 / 0.104 deg at 1000 / 500 / 250 Hz): the pendulum is slow,
+  # sqrt(k_s / I_a) = 19 rad/s, 76 times below the 1/T of 250 Hz (measured 2026-12-12,
+  # benchmarks/results/bridge.json).  Real time on a shared machine: stalls of tens of ms
+  # happen, so the controller's age limits are 50 ms; the bridge's own watchdogs (command
+  # 0.3 s, IMU 0.3 s) still bound a dead graph.
+  controller: {rate_hz: 250.0, max_state_age_s: 0.05, max_reference_age_s: 0.05}

@@ -70,7 +70,7 @@ EXIT_STABLE, EXIT_UNSTABLE, EXIT_INPUT, EXIT_TIMEOUT = 0, 1, 2, 3
 READY_LOG = 'ready: '
 BRIDGE_SETTLE_S = 1.0
 REALTIME_NICE = 5
-END_HOLD_PERIODS = 10  # real-time analysis, see hold_on_grid
+END_HOLD_PERIODS, END_HOLD_S = 10, 0.25  # real-time analysis, see hold_on_grid
 
 
 class RunError(RuntimeError):
@@ -154,7 +154,9 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     if scenario.plant == 'bridge':
         from ..nodes.hardware_bridge_node import runner_parameters
         doc['/hardware_bridge'] = {'ros__parameters': nest(runner_parameters(
-            scenario, stats_path=str(stats_path or '')))}
+            scenario, stats_path=str(stats_path or ''),
+            # the first SYNC once controller, gait_phase and recorder are matched
+            overrides={'start.joint_states_subscribers': 3}))}
     else:
         doc['/sim_plant'] = {'ros__parameters': nest(plant)}
     return doc
@@ -499,9 +501,9 @@ def hold_on_grid(cols: dict[str, np.ndarray], k: np.ndarray, steps: int, period_
     evaluation expects one row per period.  Complete = every column the evaluation needs is
     finite (rows before the first reference are left out); grid points before the first
     complete row are dropped, none is held past the last row by more than one period (except
-    into the last END_HOLD_PERIODS periods of the run, which the plant ends without waiting
-    for answers).  Every held row keeps its own error (truth and reference at its stamp), so
-    holding adds no error; missed periods are in
+    into the last END_HOLD_PERIODS periods or END_HOLD_S of the run, which the plant ends
+    without waiting for answers, maybe after a stall).  Every held row keeps its own error
+    (truth and reference at its stamp), so holding adds no error; missed periods are in
     ``graph.plant_timing``."""
     from ..model.evaluation import REQUIRED_COLUMNS
     need = [c for c in REQUIRED_COLUMNS if c in cols and c != 'cycle_index']
@@ -516,7 +518,8 @@ def hold_on_grid(cols: dict[str, np.ndarray], k: np.ndarray, steps: int, period_
     j = np.searchsorted(ks, grid, side='right') - 1
     # the plant stops within a period of the end, its last samples unanswered: the last row is
     # held to the end of the run when it is that close (a gap inside the run is not filled)
-    tail = steps - 1 if ks[-1] >= steps - 1 - END_HOLD_PERIODS else ks[-1] + 1
+    end_hold = max(END_HOLD_PERIODS, int(math.ceil(END_HOLD_S / period_s)))
+    tail = steps - 1 if ks[-1] >= steps - 1 - end_hold else ks[-1] + 1
     keep = (j >= 0) & (grid <= tail)
     sel = src[j[keep]]
     out = {c: np.asarray(v)[sel] for c, v in cols.items()}

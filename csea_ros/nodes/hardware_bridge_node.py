@@ -232,6 +232,11 @@ PARAMS: tuple[Param, ...] = (
     _p('diagnostics_rate_hz', 10.0, '/diagnostics rate (Hz), plus at once on every change of '
        'the safe state; 0 = every control period', 0.0, 5000.0),
     _p('stats_path', '', 'write timing statistics (JSON) here at exit; empty: none'),
+    _p('start.joint_states_subscribers', 0, 'start the loop (the first SYNC) only once '
+       'joint_states has this many matched subscriptions (csea-run: controller, gait_phase, '
+       'recorder), so nothing of the run is lost to discovery; 0 = at once', 0, 100),
+    _p('start.timeout_s', 30.0, 'start the loop anyway after this long (s), with a warning',
+       0.0, 3600.0),
     _p('simulated_devices', False, 'start SimEpos (plant model shaft) and SimRazor in this '
        'process, on the virtual CAN channel and a pty'),
     _p('sim.scenario', '', 'simulated devices: scenario name or YAML path; empty: the dotted '
@@ -632,7 +637,15 @@ class HardwareBridgeNode(Node):
         self._contact_next_ns = 0
         self._gt = ground_truth_message()
         self._thread = threading.Thread(target=self._loop, daemon=True, name='bridge-loop')
-        self._thread.start()
+        self._start_subs = int(self.values['start.joint_states_subscribers'])
+        self._start_deadline = time.monotonic() + float(self.values['start.timeout_s'])
+        self._start_timer = None
+        if self._start_subs > 0:
+            from rclpy.clock import Clock, ClockType
+            self._start_timer = self.create_timer(0.05, self._maybe_start,
+                                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._start_loop()
         self.get_logger().info(
             f'hardware bridge at {self.values["control_rate_hz"]:g} Hz on '
             f'{self.cfg.epos.interface}:{self.cfg.epos.channel} (node {self.cfg.epos.node_id}), '
@@ -640,6 +653,24 @@ class HardwareBridgeNode(Node):
             + (f', simulated devices: scenario {self.setup.scenario.name}' if self.setup else ''))
 
     # -- set-up ---------------------------------------------------------------------------------
+    def _maybe_start(self) -> None:
+        n = self.pub_js.get_subscription_count()
+        late = time.monotonic() > self._start_deadline
+        if n >= self._start_subs or late:
+            if late:
+                self.get_logger().warning(f'starting with {n} of {self._start_subs} joint_states '
+                                          'subscriptions (start.timeout_s)')
+            if self._start_timer is not None:
+                self._start_timer.cancel()
+            self._start_loop()
+
+    def _start_loop(self) -> None:
+        if self._thread.is_alive() or self._stop.is_set():
+            return
+        self._t_start = time.monotonic()  # the IMU's start-up grace counts from here
+        self.get_logger().info('loop started')
+        self._thread.start()
+
     def _scenario_setup(self) -> RunSetup:
         name = str(self.values['sim.scenario']).strip()
         if name:
@@ -1068,6 +1099,8 @@ class HardwareBridgeNode(Node):
         """Stop the loop, then the orderly disable: current 0, brake per policy, Shutdown,
         heartbeat consumer off, NMT pre-operational; IMU and simulated devices closed."""
         self._stop.set()
+        if self._start_timer is not None:
+            self._start_timer.cancel()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
         with self._io:

@@ -19,7 +19,8 @@ Clock modes (``clock_mode``, read-only):
   command does not come within ``resend_after_s`` (wall time) is published again (a lost
   sample; the controller answers a repeated sample with the command it already computed).
   After the last step it publishes ``/clock`` = duration and exits 0 (after ``linger_s``).
-* ``realtime``: a wall-clock timer at the control rate (stand-in for hardware), started once
+* ``realtime``: a loop thread at the control rate on the monotonic clock (stand-in for
+  hardware; absolute deadlines, no burst after a stall), started once
   ``wait_for`` holds (like lockstep).  Each tick advances the plant by the wall time since the
   previous tick (:class:`~csea_ros.hardware.plant_shaft.PlantShaft` with a clock, in period-sized
   chunks, a gap capped at 50 ms: a late tick holds the command longer, as on the bench, and
@@ -57,6 +58,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -216,6 +219,8 @@ class SimPlantNode(Node):
         self._state_stamps: dict[int, int] = {}
         self._steady = steady
         self._system_time = not bool(self.get_parameter('use_sim_time').value)
+        self._rt_thread: threading.Thread | None = None
+        self._rt_stop = False
         # real time: the plant integrates wall time (PlantShaft with a clock, like the bridge's
         # simulated drive), sample index = plant time / T
         self._duration_s = self.setup.steps * self.period_s
@@ -318,8 +323,9 @@ class SimPlantNode(Node):
                         self._lockstep_publish()
                     else:
                         self.timer.cancel()
-                        self.timer = self.create_timer(self.period_s, self._realtime_tick,
-                                                       clock=self._steady)
+                        self._rt_thread = threading.Thread(target=self._realtime_loop,
+                                                           daemon=True, name='plant-loop')
+                        self._rt_thread.start()
             elif now - self._t_create > float(self.get_parameter('start_timeout_s').value):
                 self.get_logger().error(f'graph not ready after start_timeout_s: {self.wait_for}')
                 self.exit_status = 1
@@ -384,6 +390,28 @@ class SimPlantNode(Node):
         return float(msg.motor_torque), bool(msg.brake_engage)
 
     # -- real time ----------------------------------------------------------------------------
+    def _realtime_loop(self) -> None:
+        """Real time: a thread of its own on the monotonic clock with absolute deadlines (an
+        executor timer shares the thread with every subscription and lost a third of the 1 kHz
+        ticks on this machine); the executor thread only takes the commands in.  After a stall
+        of more than one period the deadlines restart from now (no burst of ticks)."""
+        period = self.period_s
+        next_t = time.monotonic()
+        while not self.finished and not self._rt_stop:
+            try:
+                self._realtime_tick()
+            except Exception as exc:  # the loop must not die silently: end the run, exit 1
+                self.get_logger().error(f'real-time loop failed: {exc!r}')
+                self.exit_status = 1
+                self.finished = True
+                return
+            next_t += period
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -period:
+                next_t = time.monotonic()
+
     def _realtime_tick(self) -> None:
         if self.finished:
             return
@@ -408,6 +436,9 @@ class SimPlantNode(Node):
         self.k += 1
 
     def close(self) -> None:
+        self._rt_stop = True
+        if self._rt_thread is not None and self._rt_thread.is_alive():
+            self._rt_thread.join(timeout=2.0)
         path = str(self.get_parameter('stats_path').value)
         if not path:
             return
@@ -445,9 +476,11 @@ def timing_stats(tick_wall_ns: list[int], latency_ns: list[int], period: int) ->
 
 
 def main(args: list[str] | None = None) -> int:
+    # real time: the loop thread and the executor thread hand the GIL over; a shorter switch
+    # interval than the default 5 ms keeps a tick from waiting for a callback (as in the bridge)
+    sys.setswitchinterval(0.0005)
     return main_for(SimPlantNode, NODE_NAME, __doc__, args)
 
 
 if __name__ == '__main__':
-    import sys
     sys.exit(main())

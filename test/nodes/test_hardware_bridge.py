@@ -381,79 +381,59 @@ def test_runner_parameters_for_the_bridge_scenarios() -> None:
     assert scenario_plant('bench_sine') == 'sim_plant'
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    'measured 7.6 and 17.2 deg max knee error (in-process 0.11 deg) on this machine at load '
-    'average ~3.5: the controller logs stale joint states / ground contact (gaps > 50 ms) and '
-    'sends safe commands; not yet separated from the bridge loop rate (~680 SYNC/s measured)'))
 def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_path) -> None:
-    """reference + impedance_controller + hardware_bridge (simulated devices), real time, on
-    bench_sine_bridge (3 periods of the 0.5 Hz, 10 deg sine): the plant's true knee angle tracks
-    the sine like the in-process loop (= the sim_plant lockstep run, bit-identical to it).
+    """``csea-run --scenario bench_sine_bridge`` (3 periods of the 0.5 Hz, 10 deg sine, 250 Hz,
+    see the scenario file): reference + impedance_controller + gait_phase + recorder +
+    hardware_bridge (simulated EPOS on the virtual CAN bus, SimRazor on a pty), real time; the
+    summary's max knee error (the plant's true knee angle against the reference, analysed
+    period only) is that of the in-process loop (same scenario: 50 Hz IMU model, 640000-count
+    encoder, 250 Hz) plus what the bridge adds:
 
-    Tolerance (added to the in-process maximum error): the bridge adds (a) the time-0 alignment
-    of reference and plant (the reference starts at the first joint_states stamp, the plant at
-    the first SYNC; a few ms plus stalls, 10 ms: A w dt = 0.1745 x 3.14 x 0.01 = 0.31 deg);
-    (b) the 50 Hz IMU held up to 20 ms: 0.011 rad of knee-angle lag at the peak velocity, which
-    enters the torque only through the inertia-shaping term (1 - I_a/I_a,d) k_s dtheta =
-    0.11 x 270 x 0.011 = 0.33 N m, a fraction of a degree through the 200 N m/rad impedance;
-    (c) the one-period delay of cycle(): 1 ms x 0.55 rad/s = 0.03 deg; (d) encoder quantisation
-    2 pi / 640000 = 0.0006 deg and 1 rpm velocity steps; (e) real-time periods held longer under
-    load.  Sum (a)-(d) about 0.5 deg; with (e) on a loaded 2-core machine: 1.5 deg.
+    (a) the one-period feedback delay of ``cycle()`` (the torque computed from the SYNC-k
+        feedback acts from SYNC k + 1): A w T = 0.1745 x 3.14 x 0.004 s = 0.13 deg;
+    (b) the IMU's 50 Hz frames reach the driver through the pty at their own phase (up to
+        20 ms older than the in-process model's sample-and-hold): 0.011 rad of knee-angle lag at
+        the peak velocity, entering the torque only through the inertia-shaping term
+        (1 - I_a/I_a,d) k_s dtheta ~ 0.33 N m, a fraction of a degree through the impedance:
+        0.35 deg budgeted;
+    (c) encoder quantisation: the simulated drive counts the same 2 pi / 640000 rad (0.0006
+        deg) as the in-process sensor model, velocity in whole motor rpm (6.5e-4 rad/s at the
+        output): nothing measurable;
+    (d) real time on a shared 2-core machine: during a loop stall of g seconds the plant holds
+        the last torque while the reference moves A w g; g = the largest period overrun the
+        bridge measured in this run (its plant_timing.json), capped at the plant's 0.1 s gap
+        limit.  Not a speed assertion: the stall only widens the bound.
     """
+    import json
+
     import numpy as np
-    import yaml
-    from std_msgs.msg import Float64MultiArray
 
     from csea_ros.model.scenario import load_scenario
     from csea_ros.model.simulation import simulate, summarise
-    from csea_ros.nodes.common import nest, scenario_to_values
-    from csea_ros.nodes.hardware_bridge_node import runner_parameters
-    from csea_ros.nodes.sim_plant_node import GROUND_TRUTH_FIELDS
 
-    sets = [('cycles', 3), ('params.controller.max_state_age_s', 0.05),
-            ('params.controller.max_reference_age_s', 0.05)]
+    sets = [('cycles', 3)]
     sc = load_scenario('bench_sine_bridge', sets)
-    shared = scenario_to_values(sc)
-    shared.update({'use_sim_time': False, 'lockstep': False})
-    doc = {'/**': {'ros__parameters': nest(shared)},
-           '/hardware_bridge': {'ros__parameters': nest(runner_parameters(
-               sc, overrides={'can.channel': f'bridge-loop-{os.getpid()}'}))}}
-    params = tmp_path / 'params.yaml'
-    params.write_text(yaml.safe_dump(doc, sort_keys=False))
-    domain = domain_id()
-    probe = Probe(domain)
-    truth: list[list[float]] = []
-    probe.node.create_subscription(Float64MultiArray, 'sim/ground_truth',
-                                   lambda m: truth.append(list(m.data)), reliable(100))
-    procs = [subprocess.Popen([sys.executable, '-m', f'csea_ros.nodes.{n}_node', '--ros-args',
-                               '--params-file', str(params)], env=node_env(domain),
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                              start_new_session=True, cwd=REPO)
-             for n in ('reference', 'impedance_controller')]
-    time.sleep(2.0)  # controller and reference up before the plant starts
-    bridge_proc = subprocess.Popen([sys.executable, '-m', MODULE, '--ros-args', '--params-file',
-                                    str(params)], env=node_env(domain), stdout=subprocess.PIPE,
-                                   stderr=subprocess.STDOUT, text=True, start_new_session=True,
-                                   cwd=REPO)
-    try:
-        out, _ = bridge_proc.communicate(timeout=60)
-        assert bridge_proc.returncode == 0, out[-3000:]
-        assert 'simulated run finished' in out
-    finally:
-        if bridge_proc.poll() is None:
-            stop(bridge_proc)
-        logs = [stop(p)[1] for p in procs]
-        probe.close()
-        print('controller log tail:', logs[1][-1500:])
-    data = np.array(truth)
-    i_t, i_knee = GROUND_TRUTH_FIELDS.index('t_s'), GROUND_TRUTH_FIELDS.index('knee_angle')
-    t, knee = data[:, i_t], data[:, i_knee]
-    a, f = sc.reference.amplitude_rad, sc.reference.frequency_hz
-    period = 1.0 / f
-    keep = (t >= period) & (t < 2 * period)  # the evaluation excludes first and last period
-    assert keep.sum() > 0.3 * 1000 * period, keep.sum()
-    bridge_err_deg = math.degrees(np.max(np.abs(knee[keep] - a * np.sin(2 * math.pi * f *
-                                                                          t[keep]))))
-    sim_err_deg = summarise(simulate(sc))['knee_error_max_deg']['all']
-    print(f'knee error max: bridge {bridge_err_deg:.3f} deg, in-process {sim_err_deg:.3f} deg')
-    assert bridge_err_deg <= sim_err_deg + 1.5, (bridge_err_deg, sim_err_deg)
+    assert sc.plant == 'bridge' and sc.params.controller.rate_hz == 250.0
+    out = tmp_path / 'run'
+    cmd = [sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'bench_sine_bridge',
+           '--set', 'cycles=3', '--out', str(out), '--no-plot', '--timeout', '90']
+    r = subprocess.run(cmd, env=node_env(domain_id()), capture_output=True, text=True,
+                       timeout=150, cwd=REPO)
+    summary = json.loads((out / 'summary.json').read_text())
+    timing = summary['graph']['plant_timing']
+    print(r.stdout[-1500:], json.dumps(timing))
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert summary['graph']['plant'] == 'bridge' and summary['graph']['mode'] == 'realtime'
+    assert summary['stable'] and summary['cycles'] >= 1
+    assert timing['faults'] == {}, timing['faults']  # no latched safe state during the run
+    a, w = sc.reference.amplitude_rad, 2 * math.pi * sc.reference.frequency_hz
+    period = 1.0 / sc.params.controller.rate_hz
+    stall = min(0.1, max(0.0, timing['jitter_us']['max'] * 1e-6))
+    tol = 0.13 + 0.35 + math.degrees(a * w * stall)
+    sim_err = summarise(simulate(sc))['knee_error_max_deg']['all']
+    bridge_err = summary['knee_error_max_deg']['all']
+    print(f'knee error max: bridge {bridge_err:.3f} deg, in-process {sim_err:.3f} deg, '
+          f'tolerance {tol:.2f} deg (largest stall {stall * 1e3:.0f} ms, period '
+          f'{period * 1e3:g} ms)')
+    assert np.isfinite(bridge_err)
+    assert bridge_err <= sim_err + tol, (bridge_err, sim_err, tol)

@@ -1,0 +1,76 @@
+"""Real-time mode of the graph (sim_plant on a wall-clock timer, every node its own process, DDS
+on loopback): a short ``bench_sine`` run through ``csea-run --mode realtime`` is stable and
+tracks the sine like the in-process loop, within a tolerance that accounts for real time.
+
+Not a timing test (speed belongs in benchmarks/bench_graph.py): the run's own timing figures
+only widen the tolerance, they are never asserted.
+
+Tolerance on the max knee error (analysed period), added to the in-process loop's (same
+scenario: 1 kHz, 50 Hz IMU model, 640000-count encoder, 0.11 deg):
+
+(a) the reference is published at 200 Hz and carried forward by its derivatives
+    (:func:`csea_ros.model.latency.advance_reference`, second order): for the sine the
+    remainder is A w^3 dt^3 / 6 < 1e-6 rad at dt = 5 ms; the reference's time 0 is the first
+    joint state it receives (a few ms after the plant's): A w x 10 ms = 0.31 deg;
+(b) the command answering sample k acts from the tick after its arrival: one period plus the
+    sensor-to-command latency; the reference moves A w (T + latency) meanwhile (latency = the
+    run's p99, from the plant's plant_timing.json);
+(c) a stall of g seconds (the largest tick overrun of the run, capped at the plant's 50 ms
+    integration gap): the plant holds the last command (or, after ``command_timeout_s``, zero
+    torque with the brake released), the reference moves A w g.
+With A = 10 deg, w = pi rad/s: (b)+(c) are 0.03 deg per ms.
+"""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers_nodes import REPO, domain_id, node_env
+
+from csea_ros.model.scenario import load_scenario
+from csea_ros.model.simulation import simulate, summarise
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+SETS = [('cycles', 3)]
+
+
+def test_realtime_bench_sine_is_stable_and_tracks(tmp_path: Path) -> None:
+    sc = load_scenario('bench_sine', SETS, seed=0)
+    out = tmp_path / 'rt'
+    cmd = [sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'bench_sine', '--mode',
+           'realtime', *[a for k, v in SETS for a in ('--set', f'{k}={v}')], '--seed', '0',
+           '--out', str(out), '--no-plot', '--timeout', '90']
+    r = subprocess.run(cmd, env=node_env(domain_id()), capture_output=True, text=True,
+                       timeout=150, cwd=REPO)
+    print(r.stdout[-2000:])
+    summary = json.loads((out / 'summary.json').read_text())
+    timing = summary['graph']['plant_timing']
+    print(json.dumps(timing))
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert summary['graph']['mode'] == 'realtime' and summary['graph']['plant'] == 'sim_plant'
+    assert summary['stable'] and summary['cycles'] >= 1
+    # every recorded topic carried data; imu at the IMU's rate, not the control rate
+    counts = summary['graph']['message_counts']
+    assert all(counts.get(f'/{t}', 0) > 0 for t in ('joint_states', 'imu', 'ground_contact',
+                                                    'reference', 'gait_phase',
+                                                    'actuator_command', 'controller_state',
+                                                    'sim/ground_truth'))
+    assert counts['/imu'] < 0.1 * counts['/joint_states']
+
+    a, w = sc.reference.amplitude_rad, 2 * math.pi * sc.reference.frequency_hz
+    period = sc.params.controller.period_s
+    latency = min(0.1, timing['latency_us']['p99'] * 1e-6)
+    stall = min(0.05, timing['jitter_us']['max'] * 1e-6)
+    tol = 0.31 + math.degrees(a * w * (period + latency)) + math.degrees(a * w * stall)
+    sim_err = summarise(simulate(sc))['knee_error_max_deg']['all']
+    err = summary['knee_error_max_deg']['all']
+    print(f'knee error max: real time {err:.3f} deg, in-process {sim_err:.3f} deg, tolerance '
+          f'{tol:.2f} deg (latency p99 {latency * 1e3:.1f} ms, largest stall '
+          f'{stall * 1e3:.0f} ms)')
+    assert np.isfinite(err)
+    assert err <= sim_err + tol, (err, sim_err, tol)
