@@ -116,7 +116,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f'recording: {path} ({gen["file_mb"]:.0f} MB) {gen}', flush=True)
         results = {}
         for mode in ('read', 'summary', 'summary_whole'):
-            results[mode] = _child(mode, path, trace=False)  # timing and peak RSS
+            # the streamed summary three times (median wall time, largest RSS): the machine's
+            # two cores are shared, single runs vary by tens of percent
+            runs = [_child(mode, path, trace=False) for _ in range(3 if mode == 'summary' else 1)]
+            r = dict(sorted(runs, key=lambda x: x['wall_s'])[len(runs) // 2])
+            r['wall_s_all'] = [x['wall_s'] for x in runs]
+            r['peak_rss_mb'] = max(x['peak_rss_mb'] for x in runs)
+            r['peak_rss_worker_mb'] = max(x['peak_rss_worker_mb'] for x in runs)
+            results[mode] = r
             print(f'  {mode}: {results[mode]}', flush=True)
             if args.tracemalloc:  # slow: every Python allocation of 5 million messages traced
                 traced = _child(mode, path, trace=True)
