@@ -17,7 +17,12 @@ Figures:
   timestamp, time.time() at send on the virtual bus); p50 / p99 / max;
 * missed SYNC periods: SYNC intervals above 1.5 T, and the periods lost in them.
 
+* closed loop (``closed_loop``): ``csea-run --scenario bench_sine_bridge`` through the whole
+  graph at each of ``--closed-loop-rates`` (default 1000, 500, 250 Hz): achieved SYNC rate,
+  missed periods, overruns, max knee error against the in-process loop, CPU per node, load.
+
     python benchmarks/bench_bridge.py [--seconds 10] [--json benchmarks/results/bridge.json]
+        [--closed-loop-rates 1000 500 250] [--closed-loop-only]
 """
 from __future__ import annotations
 
@@ -54,12 +59,62 @@ def _pct(x: np.ndarray) -> dict:
             'max': float(x.max()), 'n': int(x.size)}
 
 
+def closed_loop(rates: list[float], cycles: float) -> list[dict]:
+    """``csea-run --scenario bench_sine_bridge`` (the whole graph, bridge with simulated
+    devices, real time) at each control rate: achieved SYNC rate, missed periods, period
+    overruns, tracking (max knee error of the analysed period) against the in-process loop."""
+    import tempfile
+
+    from csea_ros.cli.run import analyse, run_graph
+    from csea_ros.model.scenario import load_scenario
+    from csea_ros.model.simulation import simulate, summarise
+    out = []
+    for rate in rates:
+        sc = load_scenario('bench_sine_bridge', [('cycles', cycles),
+                                                 ('params.controller.rate_hz', rate)])
+        load0 = os.getloadavg()[0]
+        with tempfile.TemporaryDirectory(prefix='bench_bridge_') as tmp:
+            res = run_graph(sc, Path(tmp) / 'run', 'realtime')
+            summary, _log, run = analyse(res['mcap'], sc)
+        t = res.get('plant_timing') or {}
+        row = {
+            'control_rate_hz': rate, 'duration_s': sc.run_duration_s,
+            'sync_rate_hz': t.get('rate_hz'), 'missed_periods': t.get('missed_periods'),
+            'missed_periods_total': t.get('missed_total'),
+            'loop_missed_periods': t.get('loop_missed_periods'),
+            'period_overrun_us': t.get('jitter_us'), 'faults_latched': t.get('faults'),
+            'commands_per_joint_state': run.message_count('actuator_command')
+            / max(1, run.message_count('joint_states')),
+            'stable': summary['stable'], 'cycles_analysed': summary['cycles'],
+            'knee_error_max_deg': summary['knee_error_max_deg']['all'],
+            'knee_error_max_deg_in_process': summarise(simulate(sc))['knee_error_max_deg']['all'],
+            'cpu_percent': {n: round(v['cpu_percent'], 1) for n, v in res['cpu'].items()
+                            if v['cpu_percent'] is not None},
+            'load_average_1min': [load0, os.getloadavg()[0]],
+        }
+        print(json.dumps(row))
+        out.append(row)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument('--seconds', type=float, default=10.0)
     ap.add_argument('--json', type=Path,
                     default=Path(__file__).resolve().parent / 'results' / 'bridge.json')
+    ap.add_argument('--closed-loop-rates', type=float, nargs='*', default=[1000.0, 500.0, 250.0],
+                    help='control rates of the closed-loop runs (csea-run bench_sine_bridge)')
+    ap.add_argument('--closed-loop-cycles', type=float, default=3.0)
+    ap.add_argument('--closed-loop-only', action='store_true',
+                    help='only the closed-loop runs; the other figures stay as in --json')
     args = ap.parse_args()
+    if args.closed_loop_only:
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        result = json.loads(args.json.read_text()) if args.json.is_file() else {}
+        result['closed_loop'] = closed_loop(args.closed_loop_rates, args.closed_loop_cycles)
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2) + '\n')
+        return 0
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     domain = int(os.environ.get('ROS_DOMAIN_ID', '78'))
     channel = f'bench-bridge-{os.getpid()}'
@@ -177,6 +232,8 @@ def main() -> int:
         'machine': {'cores': os.cpu_count(), 'python': platform.python_version(),
                     'load_average_1min': os.getloadavg()[0]},
     }
+    if args.closed_loop_rates:
+        result['closed_loop'] = closed_loop(args.closed_loop_rates, args.closed_loop_cycles)
     print(json.dumps(result, indent=2))
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2) + '\n')

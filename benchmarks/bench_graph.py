@@ -2,13 +2,14 @@
 
     .venv/bin/python benchmarks/bench_graph.py [--rt-cycles 4] [--lockstep-cycles 3]
 
-* real time at 1 kHz (``sim_plant`` wall-clock timer): achieved rate, period jitter
-  (|tick interval - T|) p50/p99/max, missed periods (intervals > 1.5 T), sensor-to-command
+* real time at 1 kHz (``sim_plant`` loop thread on the monotonic clock): achieved rate, period
+  jitter (|tick interval - T|) p50/p99/max, missed periods (intervals > 1.5 T), sensor-to-command
   latency (command arrival at the plant minus the stamp of the joint state it answers) p50/p99;
 * lockstep: real-time factor of the stepping loop with recording on (plant's loop wall time;
   and of the whole run including start-up);
 * CPU per node (user + system from /proc/<pid>/stat over the node's life).
-Prints the figures and writes benchmarks/results/graph.json.  DDS stays on loopback.
+Prints the figures and writes benchmarks/results/graph.json (with the machine's load average
+at start and end: the figures depend on what else runs).  DDS stays on loopback.
 """
 from __future__ import annotations
 
@@ -84,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             'real_time_factor_with_startup': ls['real_time_factor'],
             'recording': True, 'cpu_percent': _cpu(ls),
         }
+    out['machine']['load_average_at_end'] = os.getloadavg()
     r, l_ = out['realtime'], out['lockstep']
     j, lat = r['period_jitter_us'] or {}, r['sensor_to_command_latency_us'] or {}
     print(f"machine: {out['machine']['nproc']} cores, {out['machine']['cpu']}, load "

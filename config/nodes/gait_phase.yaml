@@ -10,3 +10,4 @@
       max_cycle_period_s: 10.0
       extension_velocity_rad_per_s: 0.05
     lockstep: true
+    realtime_rate_hz: 100.0  # realtime: at most this many estimates per second

@@ -44,4 +44,7 @@
     publish_ground_contact: true    # test bench: no foot sensor -> contact false for the controller
     diagnostics_rate_hz: 10.0       # plus at once on every safe-state change
     stats_path: ''
+    start:
+      joint_states_subscribers: 0   # the rig starts its loop at once (csea-run: 3, after discovery)
+      timeout_s: 30.0
     simulated_devices: false

@@ -76,3 +76,4 @@
         hd_ripple_amplitude_rad: 0.0
     lockstep: true
     fault_brake: release
+    max_contact_age_s: 0.1  # realtime: ground_contact comes on change + a 20 ms heartbeat

@@ -85,3 +85,5 @@
       hold_angle_rad: 0.0
       stance_lock_fraction: 0.5
     lockstep: true
+    scenario:
+      duration_s: 26.0  # lockstep: the last sample published one period ahead is at this time

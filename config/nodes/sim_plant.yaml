@@ -94,3 +94,5 @@
     publish_ground_truth: true
     resend_after_s: 1.0
     command_timeout_s: 0.005
+    realtime_imu_rate_hz: 50.0          # realtime: imu at the Razor's rate (lockstep: every step)
+    realtime_contact_heartbeat_s: 0.02  # realtime: ground_contact on change + this heartbeat

@@ -134,8 +134,9 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
                 'qos_depth': LOCKSTEP_DEPTH if lockstep else 1000}
     # Real time on a loaded machine: a late sample must not drop a stance load (brake held).
     controller = {'fault_brake': 'release' if lockstep else 'hold'}
-    # Lockstep: the controller and gait_phase work on stamps only (the controller's sim time is
-    # the sample's stamp), so no /clock subscription (TimeSource) for them: fewer deliveries.
+    # Lockstep: controller, gait_phase and reference work on stamps and /clock messages only
+    # (the controller's sim time is the sample's stamp), so no TimeSource (/clock subscription)
+    # for them: fewer deliveries per step.
     no_clock = {'use_sim_time': False} if lockstep else {}
     controller.update(no_clock)
     if scenario.plant == 'bridge':
@@ -147,8 +148,7 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     doc = {'/**': {'ros__parameters': nest(shared)},
            '/impedance_controller': {'ros__parameters': {'ready_when': ready.pop(
                'impedance_controller'), **controller}},
-           **{f'/{name}': {'ros__parameters': {'ready_when': cond,
-                                                **(no_clock if name == 'gait_phase' else {})}}
+           **{f'/{name}': {'ros__parameters': {'ready_when': cond, **no_clock}}
               for name, cond in ready.items()},
            '/recorder': {'ros__parameters': recorder}}
     if scenario.plant == 'bridge':

@@ -8,7 +8,10 @@ A thin node around the drivers of :mod:`csea_ros.hardware` (no physics, no proto
 TPDO1/2 answer it), :class:`~csea_ros.hardware.brake.BrakeDriver` (EPOS digital output) and
 :class:`~csea_ros.hardware.razor_imu.RazorImu` (serial).  A dedicated loop thread runs at
 ``control_rate_hz`` on the monotonic clock (missed periods are counted, never burst); the ROS
-executor only handles subscriptions and services.
+executor only handles subscriptions and services.  With ``start.joint_states_subscribers`` > 0
+the loop (the first SYNC, the plant's time 0) waits until that many subscriptions of
+``joint_states`` are matched (csea-run: controller, gait_phase, recorder), at most
+``start.timeout_s``.
 
 Topics (relative names, the same types, QoS and conventions as ``sim_plant``, so the controller
 cannot tell them apart; publishers reliable keep-last 100):
@@ -26,7 +29,8 @@ cannot tell them apart; publishers reliable keep-last 100):
   :func:`csea_ros.model.plant_io.measured_efforts` like ``sim_plant``;
 * ``imu`` (sensor_msgs/Imu, frame ``knee``): orientation = rotation by the knee angle about +y
   (:func:`~csea_ros.model.plant_io.axis_angle_quaternion`), angular_velocity.y = knee velocity,
-  linear_acceleration_covariance[0] = -1 (none), every control period like ``sim_plant``;
+  linear_acceleration_covariance[0] = -1 (none), once per IMU sample (the Razor's 50 Hz, like
+  ``sim_plant`` in real time), stamped at the control period that first used it;
 * ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): statuses ``hardware_bridge: safe state``
   (ERROR with the reasons while latched), ``drive`` (state, EMCY / fault names, heartbeat age,
   bus load estimate, frames/s, missed feedback), ``imu`` (rate, sample age, staleness, parser
@@ -36,7 +40,8 @@ cannot tell them apart; publishers reliable keep-last 100):
   expect ~1 Hz) and AT ONCE, in the same period, when the safe state changes; 0 = every
   control period;
 * with ``publish_ground_contact``: ``ground_contact`` (csea_msgs/GroundContact), the scenario's
-  contact with simulated devices, else ``false`` (the test bench has no foot);
+  contact with simulated devices, else ``false`` (the test bench has no foot); on change and
+  every ``CONTACT_HEARTBEAT_S`` (20 ms; the controller bounds its age by ``max_contact_age_s``);
 * with simulated devices: ``sim/ground_truth`` (std_msgs/Float64MultiArray, the fields of
   ``sim_plant``'s ``GROUND_TRUTH_FIELDS``): the plant state the drive sampled at that SYNC.
 
