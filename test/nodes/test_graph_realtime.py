@@ -15,10 +15,17 @@ scenario: 1 kHz, 50 Hz IMU model, 640000-count encoder, 0.11 deg):
 (b) the command answering sample k acts from the tick after its arrival: one period plus the
     sensor-to-command latency; the reference moves A w (T + latency) meanwhile (latency = the
     run's p99, from the plant's plant_timing.json);
-(c) a stall of g seconds (the largest tick overrun of the run, capped at the plant's 50 ms
-    integration gap): the plant holds the last command (or, after ``command_timeout_s``, zero
-    torque with the brake released), the reference moves A w g.
-With A = 10 deg, w = pi rad/s: (b)+(c) are 0.03 deg per ms.
+(c) a stall of the plant's own loop of g_p seconds (the run's largest tick overrun): the plant
+    is frozen while the reference moves A w g_p (after the stall the plant integrates at most
+    50 ms at once, so it does not catch up: its state just continues);
+(d) a controller outage of g_c seconds (the run's maximum sensor-to-command latency): the plant
+    holds the last command, after ``command_timeout_s`` (20 ms) zero torque with the brake
+    released, so besides the reference moving A w g_c the pendulum loses at most the peak
+    motor torque of the in-process run over its inertia I_p: 1/2 (tau_peak / I_p) g_c^2.
+The larger of (c) and (d) counts, each g capped at 0.3 s.  With A = 10 deg, w = pi rad/s,
+tau_peak = 7.3 N m, I_p = 0.494 kg m^2: (d) is 1.6 + 1.1 deg at 50 ms, 3.1 + 4.2 deg at
+100 ms; this VM shows stalls of 80-100 ms even when idle.  The stability limit (20 deg, the
+evaluation's) is asserted as it is.
 """
 from __future__ import annotations
 
@@ -65,12 +72,16 @@ def test_realtime_bench_sine_is_stable_and_tracks(tmp_path: Path) -> None:
     a, w = sc.reference.amplitude_rad, 2 * math.pi * sc.reference.frequency_hz
     period = sc.params.controller.period_s
     latency = min(0.1, timing['latency_us']['p99'] * 1e-6)
-    stall = min(0.05, timing['jitter_us']['max'] * 1e-6)
-    tol = 0.31 + math.degrees(a * w * (period + latency)) + math.degrees(a * w * stall)
-    sim_err = summarise(simulate(sc))['knee_error_max_deg']['all']
+    g_plant = min(0.3, timing['jitter_us']['max'] * 1e-6)
+    g_ctrl = min(0.3, timing['latency_us']['max'] * 1e-6)
+    sim = summarise(simulate(sc))
+    accel = sim['peak_motor_torque_nm'] / sc.params.load.inertia_kg_m2  # rad/s^2
+    outage = max(a * w * g_plant, a * w * g_ctrl + 0.5 * accel * g_ctrl ** 2)  # rad
+    tol = 0.31 + math.degrees(a * w * (period + latency)) + math.degrees(outage)
+    sim_err = sim['knee_error_max_deg']['all']
     err = summary['knee_error_max_deg']['all']
     print(f'knee error max: real time {err:.3f} deg, in-process {sim_err:.3f} deg, tolerance '
-          f'{tol:.2f} deg (latency p99 {latency * 1e3:.1f} ms, largest stall '
-          f'{stall * 1e3:.0f} ms)')
+          f'{tol:.2f} deg (latency p99 {latency * 1e3:.1f} ms, plant stall '
+          f'{g_plant * 1e3:.0f} ms, controller outage {g_ctrl * 1e3:.0f} ms)')
     assert np.isfinite(err)
     assert err <= sim_err + tol, (err, sim_err, tol)

@@ -399,10 +399,12 @@ def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_pat
     (c) encoder quantisation: the simulated drive counts the same 2 pi / 640000 rad (0.0006
         deg) as the in-process sensor model, velocity in whole motor rpm (6.5e-4 rad/s at the
         output): nothing measurable;
-    (d) real time on a shared 2-core machine: during a loop stall of g seconds the plant holds
-        the last torque while the reference moves A w g; g = the largest period overrun the
-        bridge measured in this run (its plant_timing.json), capped at the plant's 0.1 s gap
-        limit.  Not a speed assertion: the stall only widens the bound.
+    (d) real time on a shared 2-core machine: during a stall of g seconds (the bridge's
+        largest period overrun, from its plant_timing.json: the bridge process, and with it
+        the simulated plant, is frozen; or the largest gap between consecutive commands, a
+        controller outage: the bridge holds the last torque, its watchdog is 0.3 s) the
+        reference moves A w g; g capped at 0.3 s.  Not a speed assertion: the stall only
+        widens the bound (this VM shows 80-100 ms stalls even when idle).
     """
     import json
 
@@ -428,12 +430,18 @@ def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_pat
     assert timing['faults'] == {}, timing['faults']  # no latched safe state during the run
     a, w = sc.reference.amplitude_rad, 2 * math.pi * sc.reference.frequency_hz
     period = 1.0 / sc.params.controller.rate_hz
-    stall = min(0.1, max(0.0, timing['jitter_us']['max'] * 1e-6))
+    from csea_ros.analysis.bag import read_run
+    rec = read_run(out / 'run.mcap')
+    js_st = rec.series('joint_states', 'header.stamp')[1].astype(np.int64)
+    cmd_st = np.sort(rec.series('actuator_command', 'header.stamp')[1].astype(np.int64))
+    cmd_st = cmd_st[(cmd_st >= js_st.min()) & (cmd_st <= js_st.max())]  # the run itself
+    gap = float(np.max(np.diff(cmd_st))) * 1e-9 if cmd_st.size > 1 else 0.0
+    stall = min(0.3, max(0.0, timing['jitter_us']['max'] * 1e-6, gap))
     tol = 0.13 + 0.35 + math.degrees(a * w * stall)
     sim_err = summarise(simulate(sc))['knee_error_max_deg']['all']
     bridge_err = summary['knee_error_max_deg']['all']
     print(f'knee error max: bridge {bridge_err:.3f} deg, in-process {sim_err:.3f} deg, '
-          f'tolerance {tol:.2f} deg (largest stall {stall * 1e3:.0f} ms, period '
+          f'tolerance {tol:.2f} deg (longest outage {stall * 1e3:.0f} ms, period '
           f'{period * 1e3:g} ms)')
     assert np.isfinite(bridge_err)
     assert bridge_err <= sim_err + tol, (bridge_err, sim_err, tol)
