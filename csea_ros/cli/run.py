@@ -121,8 +121,11 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
                                  'sub:ground_contact:1'],
         'gait_phase': ['pub:gait_phase:1', 'sub:joint_states:1', 'sub:ground_contact:1'],
     }
+    # real time: the plant holds the last command through a stall of up to 0.1 s before the
+    # safe state (zero torque, brake released: in stance the load would fold the knee); this
+    # VM shows 80-170 ms stalls even when idle (the bridge's command watchdog is 0.3 s)
     plant = {'clock_mode': mode, 'use_sim_time': False, 'wait_for': wait_for,
-             'command_timeout_s': 0.02,
+             'command_timeout_s': 0.1,
              'stats_path': str(stats_path or '')}
     meta = {'scenario': scenario.name, 'seed': scenario.seed, 'mode': mode,
             'duration_s': scenario.run_duration_s, 'document': scenario.document}
@@ -423,8 +426,15 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
     cols['saturated'] = (np.abs(total) > scenario.params.actuator.torque_limit_nm).astype(float)
     gc_idx = unique_index(stamps('ground_contact'))
     contact = np.asarray(run.series('ground_contact', 'contact')[1], dtype=float)
-    cols['ground_contact'] = np.array([contact[gc_idx[r]] if r in gc_idx else np.nan
-                                       for r in rows])
+    if realtime and contact.size:
+        # real time: contact comes on change plus a heartbeat: the newest at or before the row
+        gc_st = stamps('ground_contact')
+        order_gc = np.argsort(gc_st, kind='stable')
+        j = np.searchsorted(gc_st[order_gc], np.array(rows, dtype=np.int64), side='right') - 1
+        cols['ground_contact'] = np.where(j >= 0, contact[order_gc[np.maximum(j, 0)]], np.nan)
+    else:
+        cols['ground_contact'] = np.array([contact[gc_idx[r]] if r in gc_idx else np.nan
+                                           for r in rows])
     # reference: same stamp, else the newest one before, carried forward by its age
     ref_st = stamps('reference')
     ref_fields = ('knee_angle', 'knee_velocity', 'knee_acceleration', 'knee_torque',

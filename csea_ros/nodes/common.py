@@ -429,6 +429,7 @@ def main_for(node_factory: Callable[[], Any], name: str, doc: str,
             raise
         executor = make_executor()
         executor.add_node(node)
+        quiet_gc()
         try:
             while stop['signal'] is None and rclpy.ok() and not getattr(node, 'finished', False):
                 executor.spin_once(timeout_sec=0.05)
@@ -457,6 +458,16 @@ def main_for(node_factory: Callable[[], Any], name: str, doc: str,
             rclpy.shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def quiet_gc() -> None:
+    """After start-up: collect once and move every object alive now (modules, the node, the
+    model, numpy) into the permanent generation, so later collections scan only what the loop
+    allocates (a full collection of the start-up heap is a pause of milliseconds in a 1 kHz
+    loop)."""
+    import gc
+    gc.collect()
+    gc.freeze()
 
 
 # Longest wait at exit for the reliable readers (the recorder) to acknowledge every sample.

@@ -19,8 +19,8 @@ scenario: 1 kHz, 50 Hz IMU model, 640000-count encoder, 0.11 deg):
     is frozen while the reference moves A w g_p (after the stall the plant integrates at most
     50 ms at once, so it does not catch up: its state just continues);
 (d) a controller outage of g_c seconds (the run's maximum sensor-to-command latency): the plant
-    holds the last command, after ``command_timeout_s`` (20 ms) zero torque with the brake
-    released, so besides the reference moving A w g_c the pendulum loses at most the peak
+    holds the last command, after ``command_timeout_s`` (csea-run: 100 ms) zero torque with the
+    brake released, so besides the reference moving A w g_c the pendulum loses at most the peak
     motor torque of the in-process run over its inertia I_p: 1/2 (tau_peak / I_p) g_c^2.
 The larger of (c) and (d) counts, each g capped at 0.3 s.  With A = 10 deg, w = pi rad/s,
 tau_peak = 7.3 N m, I_p = 0.494 kg m^2: (d) is 1.6 + 1.1 deg at 50 ms, 3.1 + 4.2 deg at
