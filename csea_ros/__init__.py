@@ -1,2 +1,2 @@
-"""csea_ros: the knee joint of a gait-assistive orthosis with a clutchable series elastic actuator."""
+"""csea_ros: the knee of a gait-assistive orthosis with a clutchable series elastic actuator."""
 __version__ = '0.1.0'

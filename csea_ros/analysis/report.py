@@ -1,7 +1,6 @@
 """Analysis of recorded runs: loading with clear errors, the run summary (the keys of csea-sim),
-the Table 7.3 comparison and the plots of ``csea-analyze``.  No ROS needed at run time except
-through :func:`csea_ros.cli.run.run_columns` (the mapping recorded topics -> evaluation columns,
-written with the nodes; it imports the node modules and so rclpy).
+the Table 7.3 comparison and the plots of ``csea-analyze``.  No ROS needed: the mapping recorded
+topics -> evaluation columns is :func:`csea_ros.analysis.columns.run_columns` (no rclpy import).
 """
 from __future__ import annotations
 
@@ -32,7 +31,7 @@ from .bag import (
 
 # Exit codes of csea-analyze.
 EXIT_OK, EXIT_UNSTABLE, EXIT_INPUT, EXIT_PARTIAL, EXIT_INTERNAL = 0, 1, 2, 3, 4
-# Topics the evaluation columns are built from (csea_ros.cli.run.run_columns).
+# Topics the evaluation columns are built from (csea_ros.analysis.columns.run_columns).
 COLUMN_TOPICS = ('joint_states', 'actuator_command', 'controller_state', 'reference',
                  'ground_contact')
 
@@ -104,7 +103,7 @@ def scenario_of(run: Run, name: str | None = None,
 
 
 def columns_of(loaded: LoadedRun, scenario: Scenario) -> dict[str, np.ndarray]:
-    """Evaluation columns of the recorded run (:func:`csea_ros.cli.run.run_columns`)."""
+    """Evaluation columns of the recorded run (:func:`csea_ros.analysis.columns.run_columns`)."""
     run = loaded.run
     missing = []
     for topic in COLUMN_TOPICS:
@@ -119,7 +118,7 @@ def columns_of(loaded: LoadedRun, scenario: Scenario) -> dict[str, np.ndarray]:
         have = ', '.join(f'{t} ({n})' for t, n in sorted(run.message_counts.items())) or 'none'
         raise AnalysisError(f'{loaded.path}: cannot rebuild the evaluation columns, missing '
                             f'topic(s): {", ".join(missing)}; recorded: {have}')
-    from ..cli.run import run_columns
+    from .columns import run_columns
     try:
         cols = run_columns(run, scenario)
     except (TopicNotFoundError, FieldPathError, KeyError, ValueError, IndexError) as exc:

@@ -27,6 +27,7 @@ from rosbags.typesys.base import Nodetype
 from rosbags.typesys.msg import get_types_from_msg
 
 from ..model.gait_phase import GaitPhaseDetector, GaitPhaseParams
+from ..model.plant_io import GROUND_TRUTH_FIELDS
 from ..model.simulation import RunLog
 from ..recording.mcap_recorder import McapRecorder
 from ..recording.schemas import message_definition
@@ -47,19 +48,7 @@ TOPICS = {
 }
 
 
-def _ground_truth_fields() -> tuple[str, ...]:
-    """Order of sim/ground_truth data: the sim_plant node's own table when it imports (it needs
-    rclpy), else the same fields as of this writing."""
-    try:
-        from ..nodes.sim_plant_node import GROUND_TRUTH_FIELDS as fields
-        return tuple(fields)
-    except ImportError:
-        return ('t_s', 'actuator_angle', 'actuator_velocity', 'knee_angle', 'knee_velocity',
-                'spring_torque', 'load_torque', 'disturbance_torque', 'brake_activation',
-                'brake_locked', 'applied_torque', 'step', 'stamp_sec', 'stamp_nanosec')
 
-
-GROUND_TRUTH_FIELDS = _ground_truth_fields()
 _PRIM = {'bool': ('u1', 1), 'byte': ('u1', 1), 'char': ('u1', 1), 'int8': ('i1', 1),
          'uint8': ('u1', 1), 'int16': ('<i2', 2), 'uint16': ('<u2', 2), 'int32': ('<i4', 4),
          'uint32': ('<u4', 4), 'int64': ('<i8', 8), 'uint64': ('<u8', 8),

@@ -16,6 +16,14 @@ import math
 # rotation about +y.
 KNEE_AXIS = (0.0, 1.0, 0.0)
 
+# Layout of ``sim/ground_truth`` (std_msgs/Float64MultiArray, ``layout.dim[0].label`` carries
+# the names): the plant's true state per sample, for analysis of simulated runs.  stamp_sec /
+# stamp_nanosec: the stamp of the joint_states sample the truth belongs to.
+GROUND_TRUTH_FIELDS = ('t_s', 'actuator_angle', 'actuator_velocity', 'knee_angle',
+                       'knee_velocity', 'spring_torque', 'load_torque', 'disturbance_torque',
+                       'brake_activation', 'brake_locked', 'applied_torque', 'step',
+                       'stamp_sec', 'stamp_nanosec')
+
 
 def measured_efforts(stiffness_nm_per_rad: float, actuator_angle: float, knee_angle: float,
                      applied_torque_nm: float) -> tuple[float, float]:

@@ -75,7 +75,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ..hardware.plant_shaft import PlantShaft
 from ..model.params import ParameterError
-from ..model.plant_io import axis_angle_quaternion, measured_efforts
+from ..model.plant_io import GROUND_TRUTH_FIELDS, axis_angle_quaternion, measured_efforts
 from ..model.simulation import RunSetup, diverged, prepare_run
 from .common import (
     LOCKSTEP_DEPTH,
@@ -93,13 +93,6 @@ from .common import (
 )
 
 NODE_NAME = 'sim_plant'
-GROUND_TRUTH_FIELDS = ('t_s', 'actuator_angle', 'actuator_velocity', 'knee_angle',
-                       'knee_velocity', 'spring_torque', 'load_torque', 'disturbance_torque',
-                       'brake_activation', 'brake_locked', 'applied_torque', 'step',
-                       'stamp_sec', 'stamp_nanosec')
-# stamp_sec / stamp_nanosec: the stamp of the joint_states sample this truth belongs to (exact
-# in float64), so a real-time run joins truth and commands by stamp (the step count of a real-time
-# plant is not the row's period index).
 
 
 def ground_truth_message() -> Float64MultiArray:
