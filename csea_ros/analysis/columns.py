@@ -12,20 +12,11 @@ import numpy as np
 from ..model.plant_io import GROUND_TRUTH_FIELDS
 from ..model.scenario import Scenario
 from ..model.simulation import LOG_COLUMNS
+from ..recording.topics import RUN_TOPICS, TOPIC_TYPES
 
 END_HOLD_PERIODS, END_HOLD_S = 10, 0.25  # real-time analysis, see hold_on_grid
 # The topics csea-run records (and their types): what the evaluation is built from.
-RECORD_TOPICS = {
-    'joint_states': 'sensor_msgs/msg/JointState',
-    'imu': 'sensor_msgs/msg/Imu',
-    'ground_contact': 'csea_msgs/msg/GroundContact',
-    'reference': 'csea_msgs/msg/KneeReference',
-    'gait_phase': 'csea_msgs/msg/GaitPhase',
-    'actuator_command': 'csea_msgs/msg/ActuatorCommand',
-    'controller_state': 'csea_msgs/msg/ControllerState',
-    'sim/ground_truth': 'std_msgs/msg/Float64MultiArray',
-    '/clock': 'rosgraph_msgs/msg/Clock',
-}
+RECORD_TOPICS = {name: TOPIC_TYPES[name] for name in RUN_TOPICS}
 
 
 def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:

@@ -31,21 +31,12 @@ from ..model.plant_io import GROUND_TRUTH_FIELDS
 from ..model.simulation import RunLog
 from ..recording.mcap_recorder import McapRecorder
 from ..recording.schemas import message_definition
+from .columns import RECORD_TOPICS
 
 __all__ = ['CdrLayout', 'GROUND_TRUTH_FIELDS', 'TOPICS', 'encode_run', 'write_run_mcap']
 
 # The topics of a csea-run recording (csea_ros.cli.run.RECORD_TOPICS) and their types.
-TOPICS = {
-    'joint_states': 'sensor_msgs/msg/JointState',
-    'imu': 'sensor_msgs/msg/Imu',
-    'ground_contact': 'csea_msgs/msg/GroundContact',
-    'reference': 'csea_msgs/msg/KneeReference',
-    'gait_phase': 'csea_msgs/msg/GaitPhase',
-    'actuator_command': 'csea_msgs/msg/ActuatorCommand',
-    'controller_state': 'csea_msgs/msg/ControllerState',
-    'sim/ground_truth': 'std_msgs/msg/Float64MultiArray',
-    '/clock': 'rosgraph_msgs/msg/Clock',
-}
+TOPICS = RECORD_TOPICS
 
 
 

@@ -43,6 +43,7 @@ from csea_ros.recording.schemas import (
     normalize_type_name,
     split_type_name,
 )
+from csea_ros.recording.topics import TOPIC_TYPES
 
 __all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderConfigError', 'RecorderNode', 'main',
            'resolve_message_class']
@@ -53,20 +54,7 @@ DEFAULT_TOPICS = ['joint_states', 'imu', 'ground_contact', 'reference', 'gait_ph
                   'high_level/command']
 # Documented types of our topics (ARCHITECTURE.md), used when the graph does not (yet) show a
 # topic. Keys are the names as given in ``topics`` (before namespace resolution).
-KNOWN_TYPES = {
-    'joint_states': 'sensor_msgs/msg/JointState',
-    'imu': 'sensor_msgs/msg/Imu',
-    'ground_contact': 'csea_msgs/msg/GroundContact',
-    'reference': 'csea_msgs/msg/KneeReference',
-    'gait_phase': 'csea_msgs/msg/GaitPhase',
-    'actuator_command': 'csea_msgs/msg/ActuatorCommand',
-    'controller_state': 'csea_msgs/msg/ControllerState',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-    'estop': 'std_msgs/msg/Bool',
-    'high_level/command': 'csea_msgs/msg/HighLevelCommand',
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    'sim/ground_truth': 'std_msgs/msg/Float64MultiArray',
-}
+KNOWN_TYPES = dict(TOPIC_TYPES)
 EXIT_OK = 0
 EXIT_RUNTIME_ERROR = 1
 EXIT_CONFIG_ERROR = 2
