@@ -192,6 +192,19 @@ class _Walker:
         out = np.ascontiguousarray(raw).view(dtype)
         return out.reshape(self.n, count) if count != 1 else out.reshape(self.n)
 
+    def _element_count(self, kind: int, bound: int, rel: np.ndarray,
+                       valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Element count of an array (fixed ``bound``) or a sequence (u32 length prefix, aligned
+        to 4); a length that runs past the message end (every element takes >= 1 byte) marks the
+        message invalid with count 0."""
+        if kind == Nodetype.ARRAY:
+            return np.full(self.n, bound, dtype=np.int64), rel, valid
+        rel = self._align(rel, 4)
+        count = self._u32(rel, valid)
+        rel = rel + 4
+        valid = self._check(rel + count, valid)
+        return np.where(valid, count, 0), rel, valid
+
     def _check(self, rel: np.ndarray, valid: np.ndarray) -> np.ndarray:
         return valid & (rel <= self.end) & (rel >= 0)
 
@@ -225,14 +238,7 @@ class _Walker:
                 rel, valid = self.skip(sub, rel, valid)
             return rel, valid
         sub, bound = desc[1]
-        if kind == Nodetype.ARRAY:
-            count = np.full(self.n, bound, dtype=np.int64)
-        else:
-            rel = self._align(rel, 4)
-            count = self._u32(rel, valid)
-            rel = rel + 4
-            valid = self._check(rel + count, valid)  # every element takes >= 1 byte
-            count = np.where(valid, count, 0)
+        count, rel, valid = self._element_count(kind, bound, rel, valid)
         if sub[0] == Nodetype.BASE and sub[1][0] in _PRIMITIVES:
             size = _PRIMITIVES[sub[1][0]][1]
             rel = np.where(count > 0, self._align(rel, size), rel) + count * size
@@ -300,14 +306,7 @@ class _Walker:
             raise FieldPathError(f'{here!r} is a message ({desc[1]}); choose one of its '
                                  f'fields: {sub_fields}')
         sub, bound = desc[1]
-        if kind == Nodetype.ARRAY:
-            count = np.full(self.n, bound, dtype=np.int64)
-        else:
-            rel = self._align(rel, 4)
-            count = self._u32(rel, valid)
-            rel = rel + 4
-            valid = self._check(rel + count, valid)
-            count = np.where(valid, count, 0)
+        count, rel, valid = self._element_count(kind, bound, rel, valid)
         prim = sub[0] == Nodetype.BASE and sub[1][0] in _PRIMITIVES
         if index is None:
             if rest:
@@ -799,6 +798,32 @@ def read_run(path: str | os.PathLike[str], topics: Iterable[str] | None = None,
     if scanner.truncated or scanner.problems:
         warnings.warn(f'{path}: ' + '; '.join(scanner.problems) + ' -- read what was readable',
                       RunTruncatedWarning, stacklevel=2)
+    run = build_run(scanner, scanner.builders, path, wanted)
+    topic_types = run.topics
+    if wanted is not None:
+        missing = sorted(t for t in wanted
+                         if t not in topic_types and '/' + t.lstrip('/') not in topic_types)
+        if missing:
+            raise TopicNotFoundError(
+                f'topics {missing} are not in {path}; recorded: '
+                f'{", ".join(sorted(c.topic for c in scanner.channels.values())) or "none"}')
+    if run.message_count() == 0 and not allow_empty:
+        why = (' (the recorder was probably killed before its first chunk was complete)'
+               if run.truncated else '')
+        raise EmptyRunError(f'{path} contains no messages{why}; topics: '
+                            f'{", ".join(sorted(topic_types)) or "none"}')
+    return run
+
+
+def build_run(scanner: _Scanner, builders: dict[int, _TopicBuilder], path: Path,
+              wanted: set[str] | None, *, report_problems: bool = True,
+              parse_types: Any = get_types_from_msg) -> Run:
+    """The :class:`Run` of scanned messages: channels -> schemas -> per-topic data.
+
+    Shared by :func:`read_run` and the windowed reader of :mod:`csea_ros.analysis.stream`
+    (which passes ``report_problems=False`` so a skipped topic is reported once, and a cached
+    ``parse_types``).
+    """
     types_by_topic: dict[str, dict[str, Any]] = {}
     topic_types: dict[str, str] = {}
     data: dict[str, TopicData] = {}
@@ -808,31 +833,20 @@ def read_run(path: str | os.PathLike[str], topics: Iterable[str] | None = None,
             continue
         schema = scanner.schemas.get(channel.schema_id)
         if schema is None or schema.encoding != 'ros2msg' or channel.message_encoding != 'cdr':
-            scanner.problems.append(f'topic {channel.topic}: not ros2msg/cdr, skipped')
+            if report_problems:
+                scanner.problems.append(f'topic {channel.topic}: not ros2msg/cdr, skipped')
             continue
         text = schema.data.decode('utf-8', errors='replace')
         try:
-            types_by_topic[channel.topic] = get_types_from_msg(text, schema.name)
+            types_by_topic[channel.topic] = parse_types(text, schema.name)
         except Exception as err:
-            scanner.problems.append(f'topic {channel.topic}: schema unreadable ({err}), skipped')
+            if report_problems:
+                scanner.problems.append(
+                    f'topic {channel.topic}: schema unreadable ({err}), skipped')
             continue
         topic_types[channel.topic] = schema.name
-        builder = scanner.builders.get(cid, _TopicBuilder())
-        data[channel.topic] = builder.build(channel.topic, schema.name, text)
-    if wanted is not None:
-        missing = sorted(t for t in wanted
-                         if t not in topic_types and '/' + t.lstrip('/') not in topic_types)
-        if missing:
-            raise TopicNotFoundError(
-                f'topics {missing} are not in {path}; recorded: '
-                f'{", ".join(sorted(c.topic for c in scanner.channels.values())) or "none"}')
-    run = Run(path=path, topics=topic_types,
-              metadata=dict(scanner.metadata.get('csea_run', {})),
-              metadata_records=scanner.metadata, data=data, complete=scanner.complete,
-              truncated=scanner.truncated, problems=scanner.problems, _types=types_by_topic)
-    if run.message_count() == 0 and not allow_empty:
-        why = (' (the recorder was probably killed before its first chunk was complete)'
-               if run.truncated else '')
-        raise EmptyRunError(f'{path} contains no messages{why}; topics: '
-                            f'{", ".join(sorted(topic_types)) or "none"}')
-    return run
+        data[channel.topic] = builders.get(cid, _TopicBuilder()).build(channel.topic,
+                                                                      schema.name, text)
+    return Run(path=path, topics=topic_types, metadata=dict(scanner.metadata.get('csea_run', {})),
+               metadata_records=scanner.metadata, data=data, complete=scanner.complete,
+               truncated=scanner.truncated, problems=scanner.problems, _types=types_by_topic)

@@ -51,28 +51,9 @@ class _WindowScanner(bag._Scanner):
 
 def _run_from(scanner: bag._Scanner, builders: dict[int, bag._TopicBuilder], path: Path,
               wanted: set[str] | None) -> Run:
-    """A :class:`Run` of the given messages (the channel/schema part of ``read_run``)."""
-    types_by_topic: dict[str, dict[str, Any]] = {}
-    topic_types: dict[str, str] = {}
-    data = {}
-    for cid, channel in scanner.channels.items():
-        if wanted is not None and channel.topic not in wanted and \
-                channel.topic.lstrip('/') not in wanted:
-            continue
-        schema = scanner.schemas.get(channel.schema_id)
-        if schema is None or schema.encoding != 'ros2msg' or channel.message_encoding != 'cdr':
-            continue
-        text = schema.data.decode('utf-8', errors='replace')
-        try:
-            types_by_topic[channel.topic] = _types(text, schema.name)
-        except Exception:
-            continue
-        topic_types[channel.topic] = schema.name
-        data[channel.topic] = builders.get(cid, bag._TopicBuilder()).build(
-            channel.topic, schema.name, text)
-    return Run(path=path, topics=topic_types, metadata=dict(scanner.metadata.get('csea_run', {})),
-               metadata_records=scanner.metadata, data=data, complete=scanner.complete,
-               truncated=scanner.truncated, problems=scanner.problems, _types=types_by_topic)
+    """A :class:`Run` of one window's messages (problems were reported by the scan already)."""
+    return bag.build_run(scanner, builders, path, wanted, report_problems=False,
+                         parse_types=_types)
 
 
 _TYPE_CACHE: dict[tuple[str, str], dict[str, Any]] = {}
