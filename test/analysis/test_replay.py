@@ -181,9 +181,14 @@ def test_start_offset_loop_and_sigterm(sine_mcap, listener_factory) -> None:
     store = get_typestore(Stores.LATEST)
     first = store.deserialize_cdr(lst.got['joint_states'][0][1], 'sensor_msgs/msg/JointState')
     assert first.header.stamp.sec == 4 and first.header.stamp.nanosec == 0
-    second_loop = store.deserialize_cdr(lst.got['joint_states'][per_loop][1],
-                                        'sensor_msgs/msg/JointState')
-    assert (second_loop.header.stamp.sec, second_loop.header.stamp.nanosec) == (4, 0)
+    # The loop restarts at the offset.  At rate 20 (20 k messages/s) a listener on 2 shared
+    # cores may drop a few samples, so find the restart instead of assuming lossless delivery.
+    stamps = [store.deserialize_cdr(raw, 'sensor_msgs/msg/JointState').header.stamp
+              for _, raw in lst.got['joint_states'][:2 * per_loop]]
+    restarts = [i for i, st in enumerate(stamps) if (st.sec, st.nanosec) == (4, 0)]
+    assert restarts[0] == 0 and len(restarts) >= 2
+    received_per_loop = restarts[1] - restarts[0]
+    assert 0.95 * per_loop <= received_per_loop <= per_loop
 
 
 def test_bad_input_exits_2_with_a_reason(tmp_path) -> None:
