@@ -8,6 +8,7 @@ same layout as a colcon install prefix.
 """
 import os
 import sys
+
 from setuptools import find_packages, setup
 
 PACKAGE = 'csea_ros'

@@ -11,3 +11,4 @@
       extension_velocity_rad_per_s: 0.05
     lockstep: true
     realtime_rate_hz: 100.0  # realtime: at most this many estimates per second
+    lockstep_rate_hz: 100.0  # lockstep: every phase change, else on this stamp grid

@@ -85,5 +85,6 @@
       hold_angle_rad: 0.0
       stance_lock_fraction: 0.5
     lockstep: true
+    clock_period_s: 0.01  # lockstep: sim_plant's /clock period; samples go out 2x this ahead
     scenario:
-      duration_s: 26.0  # lockstep: the last sample published one period ahead is at this time
+      duration_s: 26.0  # lockstep: the last sample published ahead is at this time

@@ -94,5 +94,6 @@
     publish_ground_truth: true
     resend_after_s: 1.0
     command_timeout_s: 0.005
-    realtime_imu_rate_hz: 50.0          # realtime: imu at the Razor's rate (lockstep: every step)
+    clock_period_s: 0.01                # lockstep: /clock every 10 ms of sim time
+    imu_rate_hz: 50.0                   # imu at the Razor's rate (lockstep: the modelled IMU's samples)
     realtime_contact_heartbeat_s: 0.02  # realtime: ground_contact on change + this heartbeat

@@ -59,6 +59,10 @@ EXIT_STABLE, EXIT_UNSTABLE, EXIT_INPUT, EXIT_TIMEOUT = 0, 1, 2, 3
 READY_LOG = 'ready: '
 BRIDGE_SETTLE_S = 1.0
 REALTIME_NICE = 5
+# SCHED_FIFO priority of plant / bridge and controller (ros2_control's controller manager uses
+# 50); 0 = normal scheduling.  Without CAP_SYS_NICE the nodes warn and run normally.
+DEFAULT_RT_PRIORITY = 50
+LOCKSTEP_CLOCK_PERIOD_S = 0.01  # /clock at 100 Hz of sim time (rosbag2 plays it at 40 Hz)
 
 
 class RunError(RuntimeError):
@@ -87,13 +91,19 @@ def child_env(base: dict[str, str] | None = None) -> dict[str, str]:
 # -- parameter file ------------------------------------------------------------------------------
 
 def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, str],
-                 stats_path: Path | None = None) -> dict:
-    """The --params-file of a run: the scenario for every node, plus per-node settings."""
+                 stats_path: Path | None = None,
+                 realtime_priority: int = DEFAULT_RT_PRIORITY) -> dict:
+    """The --params-file of a run: the scenario for every node, plus per-node settings.
+
+    ``realtime_priority`` (SCHED_FIFO, 0 = off) goes to the control path only: the plant (or
+    the bridge) and the controller; reference, gait_phase and the recorder keep normal
+    priority and take the CPU the loop leaves."""
     from ..nodes.common import LOCKSTEP_DEPTH, nest, scenario_to_values
     lockstep = mode == 'lockstep'
     shared = scenario_to_values(scenario)
     shared['use_sim_time'] = lockstep
     shared['lockstep'] = lockstep
+    shared['clock_period_s'] = LOCKSTEP_CLOCK_PERIOD_S  # sim_plant and reference agree
     # Start only when every endpoint that must see step 0 is matched (see common.ReadyMarker).
     wait_for = ['pub:joint_states:3', 'pub:ground_contact:3', 'pub:imu:1',
                 'sub:actuator_command:1', 'node:reference', 'node:impedance_controller',
@@ -113,7 +123,7 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     # safe state (zero torque, brake released: in stance the load would fold the knee); this
     # VM shows 80-170 ms stalls even when idle (the bridge's command watchdog is 0.3 s)
     plant = {'clock_mode': mode, 'use_sim_time': False, 'wait_for': wait_for,
-             'command_timeout_s': 0.1,
+             'command_timeout_s': 0.1, 'realtime_priority': realtime_priority,
              'stats_path': str(stats_path or '')}
     meta = {'scenario': scenario.name, 'seed': scenario.seed, 'mode': mode,
             'duration_s': scenario.run_duration_s, 'document': scenario.document}
@@ -124,7 +134,8 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
                 'chunk_size': 1024 * 1024,  # fewer flushes; max_chunk_interval_s bounds loss
                 'qos_depth': LOCKSTEP_DEPTH if lockstep else 1000}
     # Real time on a loaded machine: a late sample must not drop a stance load (brake held).
-    controller = {'fault_brake': 'release' if lockstep else 'hold'}
+    controller = {'fault_brake': 'release' if lockstep else 'hold',
+                  'realtime_priority': realtime_priority}
     # Lockstep: controller, gait_phase and reference work on stamps and /clock messages only
     # (the controller's sim time is the sample's stamp), so no TimeSource (/clock subscription)
     # for them: fewer deliveries per step.
@@ -147,7 +158,8 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
         doc['/hardware_bridge'] = {'ros__parameters': nest(runner_parameters(
             scenario, stats_path=str(stats_path or ''),
             # the first SYNC once controller, gait_phase and recorder are matched
-            overrides={'start.joint_states_subscribers': 3}))}
+            overrides={'start.joint_states_subscribers': 3,
+                       'realtime_priority': realtime_priority}))}
     else:
         doc['/sim_plant'] = {'ros__parameters': nest(plant)}
     return doc
@@ -242,7 +254,8 @@ def wait_log(child: Child, text: str, deadline: float, children: list[Child]) ->
 
 def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
               extra_topics: list[str] | None = None, timeout_s: float | None = None,
-              env: dict[str, str] | None = None, quiet: bool = False) -> dict[str, Any]:
+              env: dict[str, str] | None = None, quiet: bool = False,
+              realtime_priority: int = DEFAULT_RT_PRIORITY) -> dict[str, Any]:
     """Run the graph; returns paths and timing.  Children are always stopped."""
     out_dir.mkdir(parents=True, exist_ok=True)
     mcap = out_dir / 'run.mcap'
@@ -259,7 +272,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         known = {k: v for k, v in topics.items() if v}
         topics = {**known, **{k: '' for k, v in topics.items() if not v}}
     stats = out_dir / 'plant_timing.json'
-    doc = graph_params(scenario, mode, mcap, topics, stats)
+    doc = graph_params(scenario, mode, mcap, topics, stats, realtime_priority)
     if any(v == '' for v in topics.values()):
         del doc['/recorder']['ros__parameters']['types']
     params_file = out_dir / 'params.yaml'
@@ -369,6 +382,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--record', action='append', default=[], metavar='TOPIC',
                     help='record this topic too (its type is discovered)')
     ap.add_argument('--timeout', type=float, default=None, help='wall-clock guard (s)')
+    ap.add_argument('--rt-priority', type=int, default=DEFAULT_RT_PRIORITY, metavar='N',
+                    help='SCHED_FIFO priority of plant/bridge and controller, 1..98; 0 = normal '
+                    f'scheduling (default {DEFAULT_RT_PRIORITY}; without CAP_SYS_NICE the nodes '
+                    'warn and run normally)')
     ap.add_argument('--no-plot', action='store_true')
     ap.add_argument('--list', action='store_true', help='list the scenarios and exit')
     args = ap.parse_args(argv)
@@ -385,7 +402,8 @@ def main(argv: list[str] | None = None) -> int:
     if mode != args.mode:
         print(f'csea-run: plant {scenario.plant}: real time (the bridge has no sim time)')
     try:
-        result = run_graph(scenario, out, mode, args.record, args.timeout)
+        result = run_graph(scenario, out, mode, args.record, args.timeout,
+                           realtime_priority=args.rt_priority)
         summary, log, run = analyse(result['mcap'], scenario)
     except RunError as exc:
         print(f'csea-run: {exc}\n  logs: {out}', file=sys.stderr)

@@ -261,6 +261,7 @@ class Sensors:
         self._last_angle: float | None = None
         self._next_imu_s = 0.0
         self._imu_value = 0.0
+        self.imu_fresh = False  # the last measure() took a new IMU sample
 
     def encoder_angle(self, true_angle: float) -> float:
         a = true_angle
@@ -271,7 +272,8 @@ class Sensors:
         return a
 
     def measure(self, state: PlantState) -> tuple[float, float, float]:
-        """(actuator angle, actuator velocity, knee angle) as the controller sees them."""
+        """(actuator angle, actuator velocity, knee angle) as the controller sees them;
+        ``imu_fresh`` tells whether the knee angle is a new IMU sample or the held one."""
         angle = self.encoder_angle(state.actuator_angle)
         if self.step == 0.0 and self.ripple == 0.0:
             velocity = state.actuator_velocity
@@ -280,7 +282,8 @@ class Sensors:
         else:
             velocity = (angle - self._last_angle) / self.period
         self._last_angle = angle
-        if self.imu_period == 0.0 or state.t_s + 1e-12 >= self._next_imu_s:
+        self.imu_fresh = self.imu_period == 0.0 or state.t_s + 1e-12 >= self._next_imu_s
+        if self.imu_fresh:
             noise = self.rng.normal(0.0, self.imu_noise) if self.imu_noise else 0.0
             self._imu_value = state.knee_angle + noise
             if self.imu_period:

@@ -3,12 +3,15 @@ the leg's own signals, as a node around :class:`csea_ros.model.gait_phase.GaitPh
 
     ros2 run csea_ros gait_phase --ros-args --params-file config/nodes/gait_phase.yaml
 
-One ``gait_phase`` (csea_msgs/GaitPhase, ``detector`` = ``contact+knee_velocity``) per
-``joint_states`` sample, stamped with the sample's stamp: heel strike = rising edge of
+Estimates (csea_msgs/GaitPhase, ``detector`` = ``contact+knee_velocity``) stamped with the
+stamp of the ``joint_states`` sample they come from: heel strike = rising edge of
 ``ground_contact``, swing flexion / extension from the sign of the knee velocity (the knee-aware
 check the thesis asks for next to the reference-driven brake FSM, section 6.3).  In lockstep
 (``lockstep`` true) the joint state and the contact of the same stamp are paired, so the output
-is deterministic; in real time the newest contact is used, and at most ``realtime_rate_hz``
+is deterministic: the detector sees every sample and an estimate is published on every phase
+or cycle change and otherwise on the samples stamped on the ``lockstep_rate_hz`` grid (100 Hz:
+the progress between events is a straight line, the recorder is spared 90 % of the messages);
+in real time the newest contact is used, and at most ``realtime_rate_hz``
 (default 100 Hz: phase changes take tens of ms; the recorder and the CPU are spared 90 % of
 the messages) estimates are made.
 
@@ -22,6 +25,7 @@ reliable keep-last 100, lockstep 5000 (phase events must not be lost).
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 from csea_msgs.msg import GaitPhase, GroundContact
@@ -30,6 +34,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ..model.gait_phase import GaitPhaseDetector, GaitPhaseParams
+from ..model.params import ParameterError
 from .common import (
     LOCKSTEP_DEPTH,
     ModelParameters,
@@ -57,9 +62,20 @@ class GaitPhaseNode(Node):
             description='real time: at most this many estimates per second (Hz), from the '
             'newest joint state; 0 = one per joint state.  Lockstep: one per joint state',
             type=ParameterType.PARAMETER_DOUBLE, read_only=True))
+        self.declare_parameter('lockstep_rate_hz', 100.0, ParameterDescriptor(
+            description='lockstep: the detector sees every sample; an estimate is published '
+            'when the phase or the cycle count changes and on the samples stamped on a grid of '
+            '1 / lockstep_rate_hz (Hz); 0 = one per joint state',
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True))
         self.lockstep = bool(self.get_parameter('lockstep').value)
         rate = float(self.get_parameter('realtime_rate_hz').value)
+        ls_rate = float(self.get_parameter('lockstep_rate_hz').value)
+        for name, value in (('realtime_rate_hz', rate), ('lockstep_rate_hz', ls_rate)):
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParameterError(f'{name}: must be a finite number >= 0, got {value!r}')
         self.min_interval_ns = 0 if self.lockstep or rate <= 0 else int(1e9 / rate)
+        self.grid_ns = int(round(1e9 / ls_rate)) if self.lockstep and ls_rate > 0 else 0
+        self._last_published: tuple[int, int] | None = None
         self.next_ns = 0
         self.specs = dataclass_specs(GaitPhaseParams(), 'detector')
         self.params = ModelParameters(self, self.specs, lambda _n: False, self._build,
@@ -115,6 +131,10 @@ class GaitPhaseNode(Node):
         except (ValueError, IndexError) as exc:
             self.get_logger().warning(f'sample ignored: {exc}', throttle_duration_sec=1.0)
             return
+        key = (int(est.phase), int(est.cycle_count))
+        if self.grid_ns and key == self._last_published and ns % self.grid_ns:
+            return  # lockstep: nothing new between grid samples
+        self._last_published = key
         msg = GaitPhase()
         msg.header.stamp = state.header.stamp
         msg.phase = int(est.phase)

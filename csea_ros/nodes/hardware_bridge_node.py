@@ -130,6 +130,7 @@ from ..model.scenario import Scenario, load_scenario, parse_set
 from ..model.simulation import RunSetup, prepare_run
 from .common import (
     ModelParameters,
+    declare_realtime_priority,
     main_for,
     reference_specs,
     reliable,
@@ -558,6 +559,7 @@ class BusMonitor(can.Listener):
 class HardwareBridgeNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        self.realtime_priority = declare_realtime_priority(self)
         for p in PARAMS:
             self.declare_parameter(p.name, p.default, _descriptor(p))
         values = {p.name: self.get_parameter(p.name).value for p in PARAMS}

@@ -65,6 +65,7 @@ from .common import (
     ModelParameters,
     ReadyMarker,
     StampMatcher,
+    declare_realtime_priority,
     latest_only,
     main_for,
     reliable,
@@ -97,6 +98,7 @@ def reference_from_msg(msg: KneeReference) -> ReferencePoint:
 class ImpedanceControllerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        self.realtime_priority = declare_realtime_priority(self)
         self.declare_parameter('lockstep', True, ParameterDescriptor(
             description='true: step on matching stamps (deterministic); false: real time',
             type=ParameterType.PARAMETER_BOOL, read_only=True))

@@ -12,11 +12,12 @@ by its age (:func:`csea_ros.model.latency.advance_reference`).
 
 Timing (``lockstep``, read-only):
 
-* lockstep (true): on ``/clock`` tick k the samples up to k + 1 (one period ahead; at tick 0
-  samples 0 and 1; never past ``scenario.duration_s``), each evaluated at exactly j T (integer
-  ns) and stamped j T: the sample the controller needs for step j, bit-identical to the
-  in-process loop, already there when the joint state of step j arrives (one hop less per
-  step).  A runtime parameter change therefore applies from the second next sample on.
+* lockstep (true): on ``/clock`` tick k the samples up to k + 2 n (n = ``clock_period_s`` / T
+  control periods between ticks, 10 by default; at tick 0 samples 0 to 2 n; never past
+  ``scenario.duration_s``), each evaluated at exactly j T (integer ns) and stamped j T: the
+  sample the controller needs for step j, bit-identical to the in-process loop, already there
+  when the joint state of step j arrives (no /clock -> reference hop per step).  A runtime
+  parameter change therefore applies from up to 2 n samples later.
 * real time (false): a wall-clock timer at ``realtime_rate_hz`` (default 200 Hz; the
   controller carries each sample forward by its derivatives, and ``max_reference_age_s``, 20 ms
   by default, bounds how far) publishes the reference for "now"; time 0 of the reference is the
@@ -55,6 +56,7 @@ from .common import (
     LOCKSTEP_DEPTH,
     ModelParameters,
     ReadyMarker,
+    clock_period_steps,
     latest_only,
     main_for,
     period_ns,
@@ -90,6 +92,10 @@ class ReferenceNode(Node):
             description='lockstep: run length (s), the last sample published ahead is at this '
             'time; 0 = unknown (samples ahead without end)', type=ParameterType.PARAMETER_DOUBLE,
             read_only=True))
+        self.declare_parameter('clock_period_s', 0.01, ParameterDescriptor(
+            description='lockstep: the period of /clock ticks (s; sim_plant clock_period_s); '
+            'each tick publishes the samples up to twice this ahead',
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True))
         self.lockstep = bool(self.get_parameter('lockstep').value)
         self.specs = system_specs() + reference_specs()
         self.params = ModelParameters(self, self.specs, lambda n: n not in RUNTIME_SETTABLE,
@@ -97,6 +103,8 @@ class ReferenceNode(Node):
         self._apply(self.params.model, {})
         self.period_ns = period_ns(self.scenario.params.controller.rate_hz)
         self.period_s = self.scenario.params.controller.period_s
+        self.ahead_steps = 2 * clock_period_steps(
+            float(self.get_parameter('clock_period_s').value), self.period_ns)
         self.pub = self.create_publisher(KneeReference, 'reference', reliable(
             LOCKSTEP_DEPTH if self.lockstep else 100))
         self.t0_ns: int | None = None
@@ -148,10 +156,13 @@ class ReferenceNode(Node):
         return msg
 
     def _on_clock(self, msg: ClockMsg) -> None:
-        """Tick k: publish the samples up to k + 1 (one period ahead, so the controller's step
-        k + 1 does not wait for a /clock -> reference hop), never past the run's last step."""
+        """Tick k: publish the samples up to k + 2 n (n = control periods per tick: the next
+        tick comes at k + n, so the controller never waits for a /clock -> reference hop),
+        never past the run's last step."""
         k = int(round(stamp_ns(msg.clock) / self.period_ns))
-        upto = k + 1 if self.last_k is None else min(k + 1, self.last_k)
+        upto = k + self.ahead_steps
+        if self.last_k is not None:
+            upto = min(upto, self.last_k)
         if self.next_k > upto + 1:  # time jumped back (a new run on the same graph)
             self.next_k = k
         while self.next_k <= upto:

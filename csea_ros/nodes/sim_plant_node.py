@@ -10,8 +10,11 @@ samples as the in-process ``simulate``, so a lockstep run reproduces it exactly.
 Clock modes (``clock_mode``, read-only):
 
 * ``lockstep``: the plant owns the time.  For step k it publishes the sample k
-  (``ground_contact``, ``joint_states``, then ``/clock`` = k T, then ``imu``,
-  ``sim/ground_truth``, all stamped k T: the controller's inputs go out first),
+  (``ground_contact``, ``joint_states``, then ``/clock`` = k T when k T is on the
+  ``clock_period_s`` grid (10 ms), then ``imu`` at ``imu_rate_hz`` on the stamp grid (or
+  each new sample of the scenario's modelled IMU), ``sim/ground_truth``, all stamped k T: the
+  controller's inputs go out first; the rates are the devices' and keep the 1 kHz traffic to
+  what the loop needs),
   and advances one control period only when the ``actuator_command`` stamped k T has arrived.
   Deterministic: same parameters and seed, same messages.  Before step 0 it waits until every
   condition of ``wait_for`` holds (its own endpoints' matched counts and the other nodes' ready
@@ -27,7 +30,7 @@ Clock modes (``clock_mode``, read-only):
   the plant keeps time with the reference) with the newest command; a command older than
   ``command_timeout_s`` (or none) is replaced by the safe state: zero torque, brake released
   (the specimen's brake is energised = locked and releases on power loss, so this is what a dead
-  controller gets).  Stamps are the node's clock.  ``imu`` goes out at ``realtime_imu_rate_hz``
+  controller gets).  Stamps are the node's clock.  ``imu`` goes out at ``imu_rate_hz``
   (50 Hz, the Razor's rate) and ``ground_contact`` when it changes plus every
   ``realtime_contact_heartbeat_s`` (the controller bounds the contact's age by its
   ``max_contact_age_s``).  Timing figures
@@ -81,6 +84,8 @@ from .common import (
     LOCKSTEP_DEPTH,
     READY_PREFIX,
     ModelParameters,
+    clock_period_steps,
+    declare_realtime_priority,
     main_for,
     parse_conditions,
     period_ns,
@@ -111,6 +116,7 @@ def _desc(text: str, kind: int, read_only: bool = True) -> ParameterDescriptor:
 class SimPlantNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        self.realtime_priority = declare_realtime_priority(self)
         s, d, b = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
                    ParameterType.PARAMETER_BOOL)
         self.declare_parameter('clock_mode', 'lockstep', _desc(
@@ -132,9 +138,14 @@ class SimPlantNode(Node):
             'realtime: write timing statistics (JSON) here at exit; empty: no file', s))
         self.declare_parameter('linger_s', 0.5, _desc(
             'after the last step keep spinning this long before exiting (s)', d))
-        self.declare_parameter('realtime_imu_rate_hz', 50.0, _desc(
-            'realtime: imu publishing rate (Hz; the Razor IMU streams at 50 Hz); 0 = every '
-            'period.  Lockstep publishes every period (the samples of the in-process loop)', d))
+        self.declare_parameter('clock_period_s', 0.01, _desc(
+            'lockstep: /clock is published every this many seconds of sim time (a multiple '
+            'of the control period; the reference publishes ahead by twice this), and when '
+            'a sample is published again and at the end', d))
+        self.declare_parameter('imu_rate_hz', 50.0, _desc(
+            'imu publishing rate (Hz; the Razor IMU streams at 50 Hz); 0 = every period.  '
+            'Lockstep: on the stamp grid; each new IMU sample instead when the scenario models '
+            'the IMU rate (params.sensors.imu_rate_hz)', d))
         self.declare_parameter('realtime_contact_heartbeat_s', 0.02, _desc(
             'realtime: ground_contact is published when it changes and at least this often '
             '(s); 0 = every period.  Lockstep publishes every period', d))
@@ -143,7 +154,7 @@ class SimPlantNode(Node):
             raise ParameterError(f"clock_mode: expected 'lockstep' or 'realtime', got {mode!r}")
         self.lockstep = mode == 'lockstep'
         for name in ('start_settle_s', 'start_timeout_s', 'resend_after_s', 'command_timeout_s',
-                     'linger_s', 'realtime_imu_rate_hz', 'realtime_contact_heartbeat_s'):
+                     'linger_s', 'imu_rate_hz', 'realtime_contact_heartbeat_s'):
             v = float(self.get_parameter(name).value)
             if not (math.isfinite(v) and v >= 0):
                 raise ParameterError(f'{name}: must be a finite number >= 0, got {v!r}')
@@ -158,6 +169,8 @@ class SimPlantNode(Node):
         sc = self.setup.scenario
         self.period_ns = period_ns(sc.params.controller.rate_hz)
         self.period_s = self.setup.period_s
+        self.clock_every = clock_period_steps(float(self.get_parameter('clock_period_s').value),
+                                              self.period_ns)
         self.stiffness = sc.params.actuator.stiffness_nm_per_rad
         self.plant = self.setup.make_plant()
         self.sensors = self.setup.make_sensors()
@@ -192,9 +205,11 @@ class SimPlantNode(Node):
         self._imu.linear_acceleration_covariance[0] = -1.0
         self._gt = ground_truth_message()
         self._clock_msg = ClockMsg()
-        imu_rate = float(self.get_parameter('realtime_imu_rate_hz').value)
+        imu_rate = float(self.get_parameter('imu_rate_hz').value)
         hb = float(self.get_parameter('realtime_contact_heartbeat_s').value)
-        self._imu_every_ns = 0 if self.lockstep or imu_rate <= 0 else int(1e9 / imu_rate)
+        self._imu_every_ns = 0 if imu_rate <= 0 else int(round(1e9 / imu_rate))
+        # lockstep with the IMU's sampling modelled (sensors.imu_rate_hz): its own samples
+        self._imu_modelled = self.lockstep and sc.params.sensors.imu_rate_hz > 0
         self._contact_every_ns = 0 if self.lockstep or hb <= 0 else int(hb * 1e9)
         self._imu_next_ns = 0
         self._contact_next_ns = 0
@@ -256,16 +271,22 @@ class SimPlantNode(Node):
         js.velocity = [s.knee_velocity, v]
         js.effort = [knee_effort, act_effort]
         self.pub_js.publish(js)
-        if clock:
+        if clock and k % self.clock_every == 0:
             self._publish_clock(stamp)
-        if not self._imu_every_ns or stamp >= self._imu_next_ns:
+        if self._imu_modelled:
+            send_imu = self.sensors.imu_fresh
+        elif self.lockstep:  # on the stamp grid: deterministic
+            send_imu = not self._imu_every_ns or stamp % self._imu_every_ns == 0
+        else:
+            send_imu = not self._imu_every_ns or stamp >= self._imu_next_ns
+        if send_imu:
             imu = self._imu
             imu.header.stamp.sec, imu.header.stamp.nanosec = sec, nsec
             o = imu.orientation
             o.x, o.y, o.z, o.w = axis_angle_quaternion(knee)
             imu.angular_velocity.y = s.knee_velocity
             self.pub_imu.publish(imu)
-            if self._imu_every_ns:  # on the IMU's own grid; after a stall from now
+            if self._imu_every_ns and not self.lockstep:  # own grid; after a stall from now
                 nxt = self._imu_next_ns + self._imu_every_ns
                 self._imu_next_ns = nxt if nxt > stamp else stamp + self._imu_every_ns
         if self.pub_truth is not None:
@@ -337,7 +358,9 @@ class SimPlantNode(Node):
             self._measured = self.sensors.measure(self.plant.state)
         # the controller's inputs first (contact, joint state: the critical path), then /clock
         # (the reference is a sample ahead, the recorder logs it), imu and the ground truth
-        self._publish_sample(stamp, self._measured, clock=True)
+        self._publish_sample(stamp, self._measured, clock=not resend)
+        if resend:  # the reference may wait for a tick: one now
+            self._publish_clock(stamp)
         self._sent_wall = time.monotonic()
 
     def _on_command(self, msg: ActuatorCommand) -> None:

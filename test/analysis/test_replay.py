@@ -219,7 +219,8 @@ def test_gait_phase_node_on_replayed_data_reproduces_the_recorded_phase(gait_fsm
     n = recorded['phase'].size
     domain = _domain()
     lst = listener_factory(domain, {'gait_phase': 'csea_msgs/msg/GaitPhase'})
-    node = _start('csea_ros.nodes.gait_phase_node', domain)
+    # one estimate per sample, as the fixture's recording holds (lockstep default: 100 Hz grid)
+    node = _start('csea_ros.nodes.gait_phase_node', domain, '-p', 'lockstep_rate_hz:=0.0')
     replay = None
     try:
         assert lst.spin_until(lambda: lst.publishers('gait_phase') >= 1, 30.0), 'no gait_phase'

@@ -147,16 +147,16 @@ def test_sensors_quantise_and_hold_the_imu_sample():
     plant.reset(0.123456, 0.0, 0.2, 0.0)
     a, _, knee = sensors.measure(plant.state)
     assert abs(a - 0.123456) <= step / 2 and a / step == pytest.approx(round(a / step))
-    assert knee == pytest.approx(plant.state.knee_angle)
+    assert knee == pytest.approx(plant.state.knee_angle) and sensors.imu_fresh
     first = knee
     for k in range(19):  # 20 ms between IMU frames at 50 Hz
         plant.state.t_s = (k + 1) * 1e-3
         plant.state.knee_angle += 0.01
         _, _, knee = sensors.measure(plant.state)
-        assert knee == first
+        assert knee == first and not sensors.imu_fresh
     plant.state.t_s = 0.020
     _, _, knee = sensors.measure(plant.state)
-    assert knee == pytest.approx(plant.state.knee_angle)
+    assert knee == pytest.approx(plant.state.knee_angle) and sensors.imu_fresh
 
 
 def test_plant_rejects_non_finite_input():

@@ -89,22 +89,37 @@ def test_mcap_readable_by_rosbags_and_mcap_ros2(runs: list[Path]) -> None:
     path = runs[0] / 'run.mcap'
     steps = 3900
     expected_counts = {'/' + t.lstrip('/'): steps for t in RECORD_TOPICS}
-    expected_counts['/clock'] = steps + 1  # the final tick: sim time reaches the duration
-    expected_counts['/reference'] = steps + 1  # one per tick
+    # /clock every 10 ms of sim time plus the final tick (sim time reaches the duration)
+    expected_counts['/clock'] = steps // 10 + 1
+    expected_counts['/reference'] = steps + 1  # one per sample, up to the duration
+    expected_counts['/imu'] = steps // 20  # the IMU's own 50 Hz samples
+    # gait_phase: the 100 Hz grid plus the phase changes off it (3 cycles, 3 phases each)
+    grid_phase = steps // 10
     from rosbags.highlevel import AnyReader
     with AnyReader([path]) as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}
         assert topics == {'/' + k.lstrip('/'): v for k, v in RECORD_TOPICS.items()}
         counts: dict[str, int] = {}
         stamps = []
+        phase_stamps = []
+        imu_stamps = []
         for conn, _t, raw in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            if conn.topic == '/joint_states':
+            if conn.topic in ('/joint_states', '/gait_phase', '/imu'):
                 msg = reader.deserialize(raw, conn.msgtype)
-                stamps.append(msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec)
+                ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+                {'/joint_states': stamps, '/gait_phase': phase_stamps,
+                 '/imu': imu_stamps}[conn.topic].append(ns)
+            if conn.topic == '/joint_states':
                 assert list(msg.name) == ['knee', 'actuator']
-        assert counts == expected_counts
+        n_phase = counts.pop('/gait_phase')
+        assert counts == {k: v for k, v in expected_counts.items() if k != '/gait_phase'}
         assert stamps == [k * 1_000_000 for k in range(steps)]  # one per control period
+        assert imu_stamps == [k * 20_000_000 for k in range(steps // 20)]
+        on_grid = [s for s in phase_stamps if s % 10_000_000 == 0]
+        assert on_grid == [k * 10_000_000 for k in range(grid_phase)]
+        assert phase_stamps == sorted(set(phase_stamps))
+        assert 3 * 2 <= n_phase - grid_phase <= 3 * 3 + 3, n_phase  # the phase events
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     with open(path, 'rb') as fh:
@@ -122,6 +137,6 @@ def test_mcap_readable_by_rosbags_and_mcap_ros2(runs: list[Path]) -> None:
                 assert decoded.mode in (1, 2)  # impedance or brake: no fault in a clean run
             assert message.log_time >= 0
             last_log = max(last_log, message.log_time)
-        assert n == 2 * steps + 1
+        assert n == steps + steps // 10 + 1
         # log times are sim time (recorder with use_sim_time): within the run's length
         assert last_log <= steps * 1_000_000
