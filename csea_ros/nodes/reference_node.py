@@ -141,19 +141,31 @@ class ReferenceNode(Node):
 
     def sample(self, t_s: float, stamp: int) -> KneeReference:
         """The reference at t as a message (Eq 6.24 and derivatives from the model)."""
-        r = self.reference.evaluate(np.array(t_s))
-        msg = KneeReference()
-        set_stamp(msg.header.stamp, stamp)
-        msg.knee_angle, msg.knee_velocity, msg.knee_acceleration = (float(x) for x in r.knee)
-        msg.knee_torque, msg.knee_torque_rate, msg.knee_torque_accel = (float(x)
-                                                                        for x in r.torque)
-        msg.actuator_angle, msg.actuator_velocity, msg.actuator_acceleration = (
-            float(x) for x in r.actuator)
-        msg.progress = float(r.progress)
-        msg.cycle_period_s = float(r.cycle_period_s) if math.isfinite(r.cycle_period_s) else 0.0
-        contact = ground_contact_signal(self.scenario, self.gait, r, np.array(t_s))
-        msg.ground_contact_expected = bool(np.asarray(contact).reshape(-1)[0])
-        return msg
+        return self.samples(np.array([t_s]), [stamp])[0]
+
+    def samples(self, t_s: np.ndarray, stamps: list[int]) -> list[KneeReference]:
+        """The reference at the times ``t_s`` (1-D), one message each, from one vectorised
+        evaluation (a lockstep tick publishes 2 n samples: numpy's per-call cost once)."""
+        r = self.reference.evaluate(t_s)
+        contact = np.asarray(ground_contact_signal(self.scenario, self.gait, r, t_s)).reshape(-1)
+        knee, torque, act = r.knee.tolist(), r.torque.tolist(), r.actuator.tolist()
+        progress = r.progress.reshape(-1).tolist()
+        period = float(r.cycle_period_s) if math.isfinite(r.cycle_period_s) else 0.0
+        out = []
+        for i, stamp in enumerate(stamps):
+            msg = KneeReference()
+            set_stamp(msg.header.stamp, stamp)
+            msg.knee_angle, msg.knee_velocity, msg.knee_acceleration = (
+                knee[0][i], knee[1][i], knee[2][i])
+            msg.knee_torque, msg.knee_torque_rate, msg.knee_torque_accel = (
+                torque[0][i], torque[1][i], torque[2][i])
+            msg.actuator_angle, msg.actuator_velocity, msg.actuator_acceleration = (
+                act[0][i], act[1][i], act[2][i])
+            msg.progress = progress[i]
+            msg.cycle_period_s = period
+            msg.ground_contact_expected = bool(contact[i])
+            out.append(msg)
+        return out
 
     def _on_clock(self, msg: ClockMsg) -> None:
         """Tick k: publish the samples up to k + 2 n (n = control periods per tick: the next
@@ -165,10 +177,14 @@ class ReferenceNode(Node):
             upto = min(upto, self.last_k)
         if self.next_k > upto + 1:  # time jumped back (a new run on the same graph)
             self.next_k = k
-        while self.next_k <= upto:
-            j = self.next_k
-            self.pub.publish(self.sample(j * self.period_s, j * self.period_ns))
-            self.next_k = j + 1
+        if self.next_k > upto:
+            return
+        ks = range(self.next_k, upto + 1)
+        # j T as the in-process loop has it (float product per sample: bit-identical)
+        t = np.array([j * self.period_s for j in ks])
+        for msg in self.samples(t, [j * self.period_ns for j in ks]):
+            self.pub.publish(msg)
+        self.next_k = upto + 1
 
     def _on_state(self, msg: JointState) -> None:
         if self.t0_ns is None:
