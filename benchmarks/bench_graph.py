@@ -7,7 +7,10 @@
   latency (command arrival at the plant minus the stamp of the joint state it answers) p50/p99;
 * lockstep: real-time factor of the stepping loop with recording on (plant's loop wall time;
   and of the whole run including start-up);
-* CPU per node (user + system from /proc/<pid>/stat over the node's life).
+* CPU per node (user + system from /proc/<pid>/stat over the node's life);
+* the machine's floor in the same run (``platform_floor.py``): a bare 1 kHz loop doing nothing,
+  SCHED_FIFO like the plant, for as long as the real-time run: the periods this machine (a
+  Firecracker VM) misses by itself.
 Prints the figures and writes benchmarks/results/graph.json (with the machine's load average
 at start and end: the figures depend on what else runs).  DDS stays on loopback.
 """
@@ -28,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
 
-from csea_ros.cli.run import analyse, run_graph  # noqa: E402
+from csea_ros.cli.run import DEFAULT_RT_PRIORITY, analyse, run_graph  # noqa: E402
 from csea_ros.model.scenario import load_scenario  # noqa: E402
 
 
@@ -55,6 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--out', type=Path, default=ROOT / 'benchmarks' / 'results' / 'graph.json')
     args = ap.parse_args(argv)
     out: dict = {'machine': _machine(), 'scenario': 'thesis_sim'}
+    floor = subprocess.run([sys.executable, str(ROOT / 'benchmarks' / 'platform_floor.py'),
+                            '--duration', '5', '--priority', str(DEFAULT_RT_PRIORITY)],
+                           capture_output=True, text=True, check=True)
+    out['floor_bare_loop'] = json.loads(floor.stdout)
     with tempfile.TemporaryDirectory(prefix='bench_graph_') as tmp:
         sc = load_scenario('thesis_sim', [('cycles', args.rt_cycles)])
         t0 = time.monotonic()
@@ -66,6 +73,9 @@ def main(argv: list[str] | None = None) -> int:
             'achieved_rate_hz': timing.get('rate_hz'),
             'period_jitter_us': timing.get('jitter_us'),
             'missed_periods': timing.get('missed_periods'),
+            'on_time_fraction': 1.0 - (timing.get('missed_periods') or 0)
+            / max(1, (timing.get('ticks') or 1) - 1),
+            'realtime_priority': DEFAULT_RT_PRIORITY,
             'missed_periods_total': timing.get('missed_total'),
             'ticks': timing.get('ticks'),
             'sensor_to_command_latency_us': timing.get('latency_us'),
@@ -92,11 +102,17 @@ def main(argv: list[str] | None = None) -> int:
           f"{out['machine']['load_average_at_start'][0]:.2f}")
     print(f"real time 1 kHz, {r['duration_s']:.1f} s: rate {r['achieved_rate_hz']:.1f} Hz, "
           f"jitter p50 {j.get('p50', float('nan')):.0f} us p99 {j.get('p99', float('nan')):.0f} "
-          f"us max {j.get('max', float('nan')):.0f} us, missed periods {r['missed_periods']}, "
+          f"us max {j.get('max', float('nan')):.0f} us, missed periods {r['missed_periods']} "
+          f"(on time {100 * r['on_time_fraction']:.2f} %), "
           f"latency p50 {lat.get('p50', float('nan')):.0f} us p99 "
           f"{lat.get('p99', float('nan')):.0f} us, commands/state "
           f"{r['commands_per_state']:.3f}, stable {r['stable']}")
     print(f"  CPU % per node: {r['cpu_percent']}")
+    fl = out['floor_bare_loop']
+    print(f"  floor, bare 1 kHz loop (SCHED_FIFO {fl['priority']}, no ROS): missed periods "
+          f"{fl['missed_periods']} of {fl['ticks']} (on time {100 * fl['on_time_fraction']:.2f} "
+          f"%), interval p99 {fl['interval_ms']['p99']:.2f} ms max {fl['interval_ms']['max']:.1f} "
+          f"ms, stalls > 5 ms: {fl['stalls_over_5ms']}")
     print(f"lockstep {l_['duration_s']:.1f} s sim, {l_['steps']} steps: loop RTF "
           f"{l_['real_time_factor_loop']:.3f} (with start-up "
           f"{l_['real_time_factor_with_startup']:.3f}), CPU % {l_['cpu_percent']}")

@@ -60,6 +60,11 @@ _UNIT_HINTS = (('_nm_per_rad', 'N m/rad'), ('_nm_s_per_rad', 'N m s/rad'), ('_kg
 # (the recorder, stalled by a loaded machine or a chunk flush) has not acknowledged yet; 5000
 # samples = 5 s at 1 kHz of slack.  The runner gives the recorder the same reader depth.
 LOCKSTEP_DEPTH = 5000
+# Real time: the writer history of the 1 kHz streams (joint_states, ground truth, commands,
+# controller state) is 1 s deep.  A reliable reader that lags (the recorder at nice 5 on a busy
+# machine) then holds no more than a second of samples, and the loop's publish() does not wait
+# for it: with 100 (0.1 s) the plant's publish blocked for up to 30 ms at a time (measured).
+REALTIME_DEPTH = 1000
 
 def reliable(depth: int = 100) -> QoSProfile:
     """Reliable keep-last: commands, phase events, and every topic in lockstep (nothing may be

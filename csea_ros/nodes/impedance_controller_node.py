@@ -37,9 +37,9 @@ and the filter states.
 Topics (relative): subscribes ``joint_states``, ``ground_contact``, ``reference`` (lockstep:
 reliable keep-last 5000; real time: best-effort keep-last-1, the newest sample only) and
 ``estop`` (std_msgs/Bool, reliable); publishes ``actuator_command`` (torque and brake in one
-message) and ``controller_state``, reliable keep-last 100 (lockstep 5000).  Both are
-stamped with the stamp of the joint-state sample they answer (in lockstep = the time they were
-computed), which makes the sensor-to-command latency measurable at the plant.
+message) and ``controller_state``, reliable keep-last 1000 (REALTIME_DEPTH; lockstep 5000).
+Both are stamped with the stamp of the joint-state sample they answer (in lockstep = the time
+they were computed), which makes the sensor-to-command latency measurable at the plant.
 """
 from __future__ import annotations
 
@@ -62,6 +62,7 @@ from ..model.latency import advance_reference, is_stale, reference_is_finite, sa
 from ..model.params import ParameterError, SystemParams, system_from_mapping
 from .common import (
     LOCKSTEP_DEPTH,
+    REALTIME_DEPTH,
     ModelParameters,
     ReadyMarker,
     StampMatcher,
@@ -142,7 +143,7 @@ class ImpedanceControllerNode(Node):
         self._safe_state_msg = ControllerState()
         self.last_output_ns = 0
         qos_in = reliable(LOCKSTEP_DEPTH) if self.lockstep else latest_only()
-        depth = LOCKSTEP_DEPTH if self.lockstep else 100
+        depth = LOCKSTEP_DEPTH if self.lockstep else REALTIME_DEPTH
         self.pub_cmd = self.create_publisher(ActuatorCommand, 'actuator_command', reliable(depth))
         self.pub_state = self.create_publisher(ControllerState, 'controller_state',
                                                reliable(depth))

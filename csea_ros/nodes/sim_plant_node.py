@@ -38,7 +38,8 @@ Clock modes (``clock_mode``, read-only):
   the state it answers) are written to ``stats_path`` at exit (lockstep: loop wall time and
   real-time factor).
 
-Topics (relative names; QoS reliable keep-last 100, lockstep 5000 (LOCKSTEP_DEPTH): the recorder
+Topics (relative names; QoS reliable keep-last 1000 (REALTIME_DEPTH: a lagging recorder must not
+block the loop's publish), lockstep 5000 (LOCKSTEP_DEPTH): the recorder
 and lockstep need every sample, a real-time consumer subscribes best-effort keep-last-1 and
 gets the newest):
 
@@ -83,6 +84,7 @@ from ..model.simulation import RunSetup, diverged, prepare_run
 from .common import (
     LOCKSTEP_DEPTH,
     READY_PREFIX,
+    REALTIME_DEPTH,
     ModelParameters,
     clock_period_steps,
     declare_realtime_priority,
@@ -187,7 +189,7 @@ class SimPlantNode(Node):
         self._loop_start = 0.0
         self._loop_wall = 0.0
 
-        qos = reliable(LOCKSTEP_DEPTH if self.lockstep else 100)
+        qos = reliable(LOCKSTEP_DEPTH if self.lockstep else REALTIME_DEPTH)
         self.pub_js = self.create_publisher(JointState, 'joint_states', qos)
         self.pub_imu = self.create_publisher(Imu, 'imu', qos)
         self.pub_contact = self.create_publisher(GroundContact, 'ground_contact', qos)

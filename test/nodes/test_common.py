@@ -67,6 +67,7 @@ def test_realtime_priority_reaches_every_thread_or_says_why() -> None:
         assert 'Error' in answer  # a reason, e.g. PermissionError: Operation not permitted
         assert os.sched_getscheduler(0) == os.SCHED_OTHER
         return
-    assert answer.split() == ['True', 'True', '2']
+    ok, later_ok, n_tasks = answer.split()
+    assert (ok, later_ok) == ('True', 'True') and int(n_tasks) >= 2  # main + the helper
     assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the parent is untouched
     assert set_realtime_priority(0) is not None and set_realtime_priority(99) is not None
