@@ -1,12 +1,13 @@
 """Benchmark of the ROS graph: every node and the recorder as separate processes.
 
-    .venv/bin/python benchmarks/bench_graph.py [--rt-cycles 4] [--lockstep-cycles 3]
+    .venv/bin/python benchmarks/bench_graph.py [--rt-cycles 4] [--lockstep-cycles 8]
 
 * real time at 1 kHz (``sim_plant`` loop thread on the monotonic clock): achieved rate, period
   jitter (|tick interval - T|) p50/p99/max, missed periods (intervals > 1.5 T), sensor-to-command
   latency (command arrival at the plant minus the stamp of the joint state it answers) p50/p99;
 * lockstep: real-time factor of the stepping loop with recording on (plant's loop wall time;
-  and of the whole run including start-up);
+  and of the whole run including start-up), 8 cycles (10.4 s, more samples than a queue holds:
+  the sustained rate with the plant kept within 1 s of the recorder);
 * CPU per node (user + system from /proc/<pid>/stat over the node's life);
 * the machine's floor in the same run (``platform_floor.py``): a bare 1 kHz loop doing nothing,
   SCHED_FIFO like the plant, for as long as the real-time run: the periods this machine (a
@@ -54,7 +55,7 @@ def _cpu(result: dict) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--rt-cycles', type=float, default=4.0)
-    ap.add_argument('--lockstep-cycles', type=float, default=3.0)
+    ap.add_argument('--lockstep-cycles', type=float, default=8.0)
     ap.add_argument('--out', type=Path, default=ROOT / 'benchmarks' / 'results' / 'graph.json')
     args = ap.parse_args(argv)
     out: dict = {'machine': _machine(), 'scenario': 'thesis_sim'}
@@ -73,8 +74,7 @@ def main(argv: list[str] | None = None) -> int:
             'achieved_rate_hz': timing.get('rate_hz'),
             'period_jitter_us': timing.get('jitter_us'),
             'missed_periods': timing.get('missed_periods'),
-            'on_time_fraction': 1.0 - (timing.get('missed_periods') or 0)
-            / max(1, (timing.get('ticks') or 1) - 1),
+            'on_time_fraction': timing.get('on_time_fraction'),
             'realtime_priority': DEFAULT_RT_PRIORITY,
             'missed_periods_total': timing.get('missed_total'),
             'ticks': timing.get('ticks'),
@@ -94,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
             'real_time_factor_loop': lt.get('real_time_factor'),
             'real_time_factor_with_startup': ls['real_time_factor'],
             'recording': True, 'cpu_percent': _cpu(ls),
+            # times the plant waited for the recorder (max_recorder_lag_s): a lossless recording
+            'recorder_waits': lt.get('recorder_waits'),
         }
     out['machine']['load_average_at_end'] = os.getloadavg()
     r, l_ = out['realtime'], out['lockstep']
@@ -111,11 +113,12 @@ def main(argv: list[str] | None = None) -> int:
     fl = out['floor_bare_loop']
     print(f"  floor, bare 1 kHz loop (SCHED_FIFO {fl['priority']}, no ROS): missed periods "
           f"{fl['missed_periods']} of {fl['ticks']} (on time {100 * fl['on_time_fraction']:.2f} "
-          f"%), interval p99 {fl['interval_ms']['p99']:.2f} ms max {fl['interval_ms']['max']:.1f} "
+          f"%), jitter p99 {fl['jitter_us']['p99']:.0f} us max {fl['jitter_us']['max'] / 1e3:.1f} "
           f"ms, stalls > 5 ms: {fl['stalls_over_5ms']}")
     print(f"lockstep {l_['duration_s']:.1f} s sim, {l_['steps']} steps: loop RTF "
           f"{l_['real_time_factor_loop']:.3f} (with start-up "
-          f"{l_['real_time_factor_with_startup']:.3f}), CPU % {l_['cpu_percent']}")
+          f"{l_['real_time_factor_with_startup']:.3f}), waits for the recorder "
+          f"{l_['recorder_waits']}, CPU % {l_['cpu_percent']}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + '\n', encoding='utf-8')
     print(f'written: {args.out}')

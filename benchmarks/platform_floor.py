@@ -3,9 +3,11 @@ deadlines as ``sim_plant``'s real-time loop, optionally SCHED_FIFO.
 
     .venv/bin/python benchmarks/platform_floor.py [--duration 5] [--priority 50]
 
-Prints one JSON line: ticks, on-time fraction (intervals <= 1.5 T), missed periods, interval
-p50/p99/max.  ``bench_graph`` runs it in the same session as the graph, so the graph's
-real-time figures are read against what this machine gives a loop that does nothing.
+Prints one JSON line: the figures of :func:`csea_ros.nodes.timing.timing_stats`, the same
+function that counts the plant's and the bridge's loops (ticks, rate, jitter, missed periods,
+on-time fraction), plus the stalls over 5 ms.  ``bench_graph`` runs it in the same session
+as the graph, so the graph's real-time figures are read against what this machine gives a loop
+that does nothing.
 """
 from __future__ import annotations
 
@@ -14,8 +16,12 @@ import json
 import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from csea_ros.nodes.timing import timing_stats  # noqa: E402  (numpy only, no ROS)
 
 
 def bare_loop(duration_s: float, period_s: float = 1e-3) -> dict:
@@ -30,14 +36,9 @@ def bare_loop(duration_s: float, period_s: float = 1e-3) -> dict:
             time.sleep(delay)
         elif delay < -period_s:  # after a stall: restart the deadlines (no burst)
             next_t = time.monotonic()
-    dt = np.diff(np.asarray(ticks, dtype=np.int64)) * 1e-9
-    missed = int(np.sum(dt > 1.5 * period_s))
-    return {'ticks': len(ticks), 'missed_periods': missed,
-            'on_time_fraction': 1.0 - missed / max(1, dt.size),
-            'interval_ms': {'p50': float(np.percentile(dt, 50) * 1e3),
-                            'p99': float(np.percentile(dt, 99) * 1e3),
-                            'max': float(dt.max() * 1e3)},
-            'stalls_over_5ms': int(np.sum(dt > 5e-3))}
+    out = timing_stats(ticks, [], int(round(period_s * 1e9)))
+    out['stalls_over_5ms'] = int(np.sum(np.diff(np.asarray(ticks, dtype=np.int64)) > 5e6))
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -48,9 +48,9 @@ from typing import IO, Any
 import yaml
 
 from ..analysis.columns import RECORD_TOPICS, run_columns
-from ..model.params import ParameterError
-from ..model.scenario import Scenario, list_scenarios, load_scenario, parse_set
+from ..model.scenario import Scenario
 from ..model.simulation import RunLog
+from .scenario_args import add_scenario_arguments, scenario_from_args
 
 NODES = ('sim_plant', 'reference', 'impedance_controller', 'gait_phase')
 EXIT_STABLE, EXIT_UNSTABLE, EXIT_INPUT, EXIT_TIMEOUT = 0, 1, 2, 3
@@ -95,9 +95,11 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
                  realtime_priority: int = DEFAULT_RT_PRIORITY) -> dict:
     """The --params-file of a run: the scenario for every node, plus per-node settings.
 
-    ``realtime_priority`` (SCHED_FIFO, 0 = off) goes to the control path only: the plant (or
-    the bridge) and the controller; reference, gait_phase and the recorder keep normal
-    priority and take the CPU the loop leaves."""
+    ``realtime_priority`` (SCHED_FIFO, 0 = off) goes to the plant (or the bridge) and the
+    controller; in lockstep also to the recorder (the plant waits for the recorder's progress,
+    and with the loop at FIFO alone the recorder's DDS threads starved: sustained real-time
+    factor 0.59 against 1.0 with the recorder at the same priority, measured).  reference and
+    gait_phase keep normal priority and take the CPU the loop leaves."""
     from ..nodes.common import LOCKSTEP_DEPTH, nest, scenario_to_values
     lockstep = mode == 'lockstep'
     shared = scenario_to_values(scenario)
@@ -132,7 +134,8 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
                                                                        default=str),
                 'overwrite': True, 'discovery_timeout_s': 3.0,
                 'chunk_size': 1024 * 1024,  # fewer flushes; max_chunk_interval_s bounds loss
-                'qos_depth': LOCKSTEP_DEPTH if lockstep else 1000}
+                'qos_depth': LOCKSTEP_DEPTH if lockstep else 1000,
+                'realtime_priority': realtime_priority if lockstep else 0}
     # Real time on a loaded machine: a late sample must not drop a stance load (brake held).
     controller = {'fault_brake': 'release' if lockstep else 'hold',
                   'realtime_priority': realtime_priority}
@@ -371,10 +374,7 @@ def analyse(mcap: Path, scenario: Scenario) -> tuple[dict, RunLog, Any]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='csea-run', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--scenario', default='thesis_sim',
-                    help='scenario name in config/scenarios or a path to a YAML file')
-    ap.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE')
-    ap.add_argument('--seed', type=int, default=None)
+    add_scenario_arguments(ap)
     ap.add_argument('--out', type=Path, default=None,
                     help='run directory (default runs/<scenario>-<time>/)')
     ap.add_argument('--json', type=Path, default=None, help='also write the summary here')
@@ -383,20 +383,15 @@ def main(argv: list[str] | None = None) -> int:
                     help='record this topic too (its type is discovered)')
     ap.add_argument('--timeout', type=float, default=None, help='wall-clock guard (s)')
     ap.add_argument('--rt-priority', type=int, default=DEFAULT_RT_PRIORITY, metavar='N',
-                    help='SCHED_FIFO priority of plant/bridge and controller, 1..98; 0 = normal '
+                    help='SCHED_FIFO priority of plant/bridge and controller (lockstep: and the '
+                    'recorder), 1..98; 0 = normal '
                     f'scheduling (default {DEFAULT_RT_PRIORITY}; without CAP_SYS_NICE the nodes '
                     'warn and run normally)')
     ap.add_argument('--no-plot', action='store_true')
-    ap.add_argument('--list', action='store_true', help='list the scenarios and exit')
     args = ap.parse_args(argv)
-    if args.list:
-        print('\n'.join(list_scenarios()))
-        return 0
-    try:
-        scenario = load_scenario(args.scenario, parse_set(args.sets), args.seed)
-    except (ParameterError, OSError, ValueError) as exc:
-        print(f'csea-run: {exc}', file=sys.stderr)
-        return EXIT_INPUT
+    scenario = scenario_from_args('csea-run', args)
+    if isinstance(scenario, int):
+        return scenario
     out = args.out or Path('runs') / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     mode = 'realtime' if scenario.plant == 'bridge' else args.mode
     if mode != args.mode:

@@ -22,9 +22,9 @@ import time
 from pathlib import Path
 
 from ..model.electrical import power_series
-from ..model.params import ParameterError
-from ..model.scenario import Scenario, list_scenarios, load_scenario, parse_set
+from ..model.scenario import Scenario, load_scenario
 from ..model.simulation import LOG_COLUMNS, RunLog, combine_sweep, simulate, summarise
+from .scenario_args import add_scenario_arguments, scenario_from_args
 
 
 def _fmt(v: float | None, digits: int = 3) -> str:
@@ -105,26 +105,17 @@ def _with_document_sets(base: Scenario, fresh: Scenario, value: float) -> Scenar
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='csea-sim', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--scenario', default='thesis_sim',
-                    help='scenario name in config/scenarios or a path to a YAML file')
-    ap.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE')
-    ap.add_argument('--seed', type=int, default=None)
+    add_scenario_arguments(ap)
     ap.add_argument('--json', type=Path, default=None)
     ap.add_argument('--plot', type=Path, default=None)
     ap.add_argument('--csv', type=Path, default=None)
     ap.add_argument('--out', type=Path, default=None, help='write DIR/<scenario>-<time>/')
     ap.add_argument('--sweep', dest='sweep', action='store_true', default=True)
     ap.add_argument('--no-sweep', dest='sweep', action='store_false')
-    ap.add_argument('--list', action='store_true', help='list the scenarios and exit')
     args = ap.parse_args(argv)
-    if args.list:
-        print('\n'.join(list_scenarios()))
-        return 0
-    try:
-        scenario = load_scenario(args.scenario, parse_set(args.sets), args.seed)
-    except (ParameterError, OSError, ValueError) as exc:
-        print(f'csea-sim: {exc}', file=sys.stderr)
-        return 2
+    scenario = scenario_from_args('csea-sim', args)
+    if isinstance(scenario, int):
+        return scenario
     t0 = time.perf_counter()
     summary, log = run(scenario, args.sweep)
     wall = time.perf_counter() - t0

@@ -40,6 +40,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..model.params import ParameterError, SystemParams
 from ..model.scenario import DisturbanceSpec, ReferenceSpec, Scenario, _build
+from .scheduling import (  # noqa: F401  (re-exported for the nodes)
+    REALTIME_PRIORITY_MAX,
+    apply_realtime_priority,
+    declare_realtime_priority,
+    make_executor,
+    set_realtime_priority,
+)
 
 EXIT_OK = 0
 EXIT_RUNTIME_ERROR = 1
@@ -98,6 +105,14 @@ def period_ns(rate_hz: float) -> int:
     return int(round(1e9 / rate_hz))
 
 
+def require_nonnegative(name: str, value: float) -> float:
+    """``value`` as a float when it is finite and >= 0, else ParameterError naming ``name``."""
+    v = float(value)
+    if not (math.isfinite(v) and v >= 0.0):
+        raise ParameterError(f'{name}: must be a finite number >= 0, got {value!r}')
+    return v
+
+
 def clock_period_steps(clock_period_s: float, control_period_ns: int) -> int:
     """Lockstep ``clock_period_s`` as the whole control periods in it (at least 1: 0 means a
     tick per sample; 0.01 s at 250 Hz is every 2nd sample).
@@ -106,10 +121,8 @@ def clock_period_steps(clock_period_s: float, control_period_ns: int) -> int:
     ``use_sim_time`` node: at 1 kHz that was a fifth of the graph's traffic), and the
     ``reference`` publishes 2 n samples ahead of the tick it has seen, so the controller never
     waits for a tick."""
-    if not (math.isfinite(clock_period_s) and clock_period_s >= 0.0):
-        raise ParameterError(f'clock_period_s: must be a finite number >= 0, got '
-                             f'{clock_period_s!r}')
-    return max(1, int(math.floor(clock_period_s * 1e9 / control_period_ns + 1e-6)))
+    period_s = require_nonnegative('clock_period_s', clock_period_s)
+    return max(1, int(math.floor(period_s * 1e9 / control_period_ns + 1e-6)))
 
 
 class StampMatcher:
@@ -448,14 +461,7 @@ def main_for(node_factory: Callable[[], Any], name: str, doc: str,
             raise
         executor = make_executor()
         executor.add_node(node)
-        priority = int(getattr(node, 'realtime_priority', 0))
-        if priority:  # now: the DDS and executor threads exist, later ones inherit it
-            failure = set_realtime_priority(priority)
-            if failure is None:
-                node.get_logger().info(f'real-time scheduling: SCHED_FIFO priority {priority}')
-            else:
-                node.get_logger().warning(f'real-time scheduling not available ({failure}): '
-                                          'running at normal priority')
+        apply_realtime_priority(node)
         quiet_gc()
         try:
             while stop['signal'] is None and rclpy.ok() and not getattr(node, 'finished', False):
@@ -485,51 +491,6 @@ def main_for(node_factory: Callable[[], Any], name: str, doc: str,
             rclpy.shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-
-
-REALTIME_PRIORITY_MAX = 98  # 99 is left to the kernel's own watchdog threads
-
-
-def declare_realtime_priority(node: Any) -> int:
-    """Declare ``realtime_priority`` (read-only) and return it, validated.
-
-    0: normal scheduling.  1..98: SCHED_FIFO at that priority for every thread of the node's
-    process (set by :func:`main_for` once the executor exists), as ros2_control's controller
-    manager does for its loop (priority 50): on a loaded machine the control path then
-    preempts the recorder and the analysis instead of queueing behind them.  Needs
-    CAP_SYS_NICE (root, or an rtprio limit in /etc/security/limits.conf); without it the node
-    warns and runs at normal priority.  The kernel's RT throttling
-    (/proc/sys/kernel/sched_rt_runtime_us, 95 % by default) keeps a runaway loop from locking
-    the machine."""
-    node.declare_parameter('realtime_priority', 0, ParameterDescriptor(
-        description='0 = normal scheduling; 1..98 = SCHED_FIFO priority of every thread of '
-        'this process (needs CAP_SYS_NICE; warns and runs normally without)',
-        type=ParameterType.PARAMETER_INTEGER, read_only=True,
-        integer_range=[IntegerRange(from_value=0, to_value=REALTIME_PRIORITY_MAX, step=1)]))
-    return int(node.get_parameter('realtime_priority').value)
-
-
-def set_realtime_priority(priority: int) -> str | None:
-    """SCHED_FIFO ``priority`` for every thread of this process (Linux: each task of
-    /proc/self/task); threads started later inherit it.  None on success, else the reason."""
-    import os
-    if not 1 <= priority <= REALTIME_PRIORITY_MAX:
-        return f'priority {priority} outside 1..{REALTIME_PRIORITY_MAX}'
-    if not hasattr(os, 'sched_setscheduler'):
-        return 'no sched_setscheduler on this platform'
-    try:
-        tids = [int(t) for t in os.listdir('/proc/self/task')]
-    except OSError:
-        tids = [0]
-    param = os.sched_param(priority)
-    for tid in tids:
-        try:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
-        except ProcessLookupError:  # a thread that ended meanwhile
-            continue
-        except OSError as err:
-            return f'{type(err).__name__}: {err.strerror}'
-    return None
 
 
 def quiet_gc() -> None:
@@ -565,16 +526,6 @@ def wait_for_acks(node: Any, timeout_s: float) -> bool:
         except Exception:  # a publisher already destroyed, an rmw without the call
             continue
     return ok
-
-
-def make_executor() -> Any:
-    """EventsExecutor where available (lower latency), else SingleThreadedExecutor."""
-    try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    except ImportError:
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor()
 
 
 # -- start-up handshake ------------------------------------------------------------------------

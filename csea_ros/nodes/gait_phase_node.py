@@ -25,7 +25,6 @@ reliable keep-last 100, lockstep 5000 (phase events must not be lost).
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 from csea_msgs.msg import GaitPhase, GroundContact
@@ -34,7 +33,6 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ..model.gait_phase import GaitPhaseDetector, GaitPhaseParams
-from ..model.params import ParameterError
 from .common import (
     LOCKSTEP_DEPTH,
     ModelParameters,
@@ -44,6 +42,7 @@ from .common import (
     latest_only,
     main_for,
     reliable,
+    require_nonnegative,
     stamp_ns,
     unflatten,
 )
@@ -68,11 +67,8 @@ class GaitPhaseNode(Node):
             '1 / lockstep_rate_hz (Hz); 0 = one per joint state',
             type=ParameterType.PARAMETER_DOUBLE, read_only=True))
         self.lockstep = bool(self.get_parameter('lockstep').value)
-        rate = float(self.get_parameter('realtime_rate_hz').value)
-        ls_rate = float(self.get_parameter('lockstep_rate_hz').value)
-        for name, value in (('realtime_rate_hz', rate), ('lockstep_rate_hz', ls_rate)):
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ParameterError(f'{name}: must be a finite number >= 0, got {value!r}')
+        rate, ls_rate = (require_nonnegative(n, self.get_parameter(n).value)
+                         for n in ('realtime_rate_hz', 'lockstep_rate_hz'))
         self.min_interval_ns = 0 if self.lockstep or rate <= 0 else int(1e9 / rate)
         self.grid_ns = int(round(1e9 / ls_rate)) if self.lockstep and ls_rate > 0 else 0
         self._last_published: tuple[int, int] | None = None

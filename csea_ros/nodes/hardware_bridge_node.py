@@ -139,7 +139,8 @@ from .common import (
     set_stamp,
     system_specs,
 )
-from .sim_plant_node import ground_truth_message, timing_stats
+from .sim_plant_node import ground_truth_message
+from .timing import timing_stats
 
 NODE_NAME = 'hardware_bridge'
 #: ground_contact is published on change and at least this often (s)

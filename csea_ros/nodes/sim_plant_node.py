@@ -22,6 +22,9 @@ Clock modes (``clock_mode``, read-only):
   command does not come within ``resend_after_s`` (wall time) is published again (a lost
   sample; the controller answers a repeated sample with the command it already computed).
   After the last step it publishes ``/clock`` = duration and exits 0 (after ``linger_s``).
+  While a recorder publishes its progress (``recorder/progress``, the sim time it has
+  written) the plant does not run more than ``max_recorder_lag_s`` (1 s) ahead of it: the
+  recorder's reliable keep-last queues could otherwise overflow in a long run.
 * ``realtime``: a loop thread at the control rate on the monotonic clock (stand-in for
   hardware; absolute deadlines, no burst after a stall), started once
   ``wait_for`` holds (like lockstep).  Each tick advances the plant by the wall time since the
@@ -68,7 +71,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from csea_msgs.msg import ActuatorCommand, GroundContact
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
@@ -93,11 +95,13 @@ from .common import (
     period_ns,
     reference_specs,
     reliable,
+    require_nonnegative,
     run_specs,
     scenario_from_values,
     stamp_ns,
     system_specs,
 )
+from .timing import timing_stats
 
 NODE_NAME = 'sim_plant'
 
@@ -138,12 +142,15 @@ class SimPlantNode(Node):
             'publish sim/ground_truth', b))
         self.declare_parameter('stats_path', '', _desc(
             'realtime: write timing statistics (JSON) here at exit; empty: no file', s))
+        self.declare_parameter('max_recorder_lag_s', 1.0, _desc(
+            'lockstep: wait while the recorder (its ~/progress) is more than this far behind in '
+            'sim time, so its queues never overflow (s); 0 = never wait', d))
         self.declare_parameter('linger_s', 0.5, _desc(
             'after the last step keep spinning this long before exiting (s)', d))
         self.declare_parameter('clock_period_s', 0.01, _desc(
-            'lockstep: /clock is published every this many seconds of sim time (a multiple '
-            'of the control period; the reference publishes ahead by twice this), and when '
-            'a sample is published again and at the end', d))
+            'lockstep: /clock is published every this many seconds of sim time (the whole '
+            'control periods in it, at least every sample; the reference publishes ahead by '
+            'twice this), and when a sample is published again and at the end', d))
         self.declare_parameter('imu_rate_hz', 50.0, _desc(
             'imu publishing rate (Hz; the Razor IMU streams at 50 Hz); 0 = every period.  '
             'Lockstep: on the stamp grid; each new IMU sample instead when the scenario models '
@@ -156,10 +163,9 @@ class SimPlantNode(Node):
             raise ParameterError(f"clock_mode: expected 'lockstep' or 'realtime', got {mode!r}")
         self.lockstep = mode == 'lockstep'
         for name in ('start_settle_s', 'start_timeout_s', 'resend_after_s', 'command_timeout_s',
-                     'linger_s', 'imu_rate_hz', 'realtime_contact_heartbeat_s'):
-            v = float(self.get_parameter(name).value)
-            if not (math.isfinite(v) and v >= 0):
-                raise ParameterError(f'{name}: must be a finite number >= 0, got {v!r}')
+                     'linger_s', 'imu_rate_hz', 'realtime_contact_heartbeat_s',
+                     'max_recorder_lag_s'):
+            require_nonnegative(name, self.get_parameter(name).value)
         self.linger_s = float(self.get_parameter('linger_s').value)
         self.command_timeout_ns = int(float(self.get_parameter('command_timeout_s').value) * 1e9)
         self.wait_for = parse_conditions(list(self.get_parameter('wait_for').value or []),
@@ -196,6 +202,14 @@ class SimPlantNode(Node):
         self.pub_truth = (self.create_publisher(Float64MultiArray, 'sim/ground_truth', qos)
                           if self.get_parameter('publish_ground_truth').value else None)
         self.pub_clock = self.create_publisher(ClockMsg, '/clock', qos) if self.lockstep else None
+        self.max_recorder_lag_ns = int(float(self.get_parameter('max_recorder_lag_s').value)
+                                       * 1e9)
+        self._recorder_ns = -1  # sim time the recorder has written up to (its ~/progress)
+        self._paused = False
+        self._recorder_waits = 0
+        self.sub_progress = self.create_subscription(
+            ClockMsg, 'recorder/progress', self._on_recorder_progress, reliable(1)) \
+            if self.lockstep and self.max_recorder_lag_ns > 0 else None
         self.sub_cmd = self.create_subscription(ActuatorCommand, 'actuator_command',
                                                 self._on_command, reliable(100))
         # Messages built once and refilled per sample (publish serialises synchronously).
@@ -349,6 +363,10 @@ class SimPlantNode(Node):
             return
         if self.finished:
             return
+        if self._paused:  # waiting for the recorder (its progress may also stop coming)
+            if not self._recorder_behind():
+                self._resume()
+            return
         if now - self._sent_wall > float(self.get_parameter('resend_after_s').value):
             self._resends += 1
             self.get_logger().warning(f'no command for step {self.k}: publishing it again')
@@ -391,6 +409,26 @@ class SimPlantNode(Node):
                                    f'({self._resends} resends)')
             self.finished = True
             return
+        if self._recorder_behind():
+            self._paused = True
+            self._recorder_waits += 1
+            return
+        self._lockstep_publish()
+
+    def _recorder_behind(self) -> bool:
+        """Lockstep: the next sample would put the recorder more than max_recorder_lag_s
+        behind (only while a recorder publishes its progress)."""
+        return (self.sub_progress is not None
+                and self.k * self.period_ns - self._recorder_ns > self.max_recorder_lag_ns
+                and self.sub_progress.get_publisher_count() > 0)
+
+    def _on_recorder_progress(self, msg: ClockMsg) -> None:
+        self._recorder_ns = stamp_ns(msg.clock)
+        if self._paused and not self._recorder_behind():
+            self._resume()
+
+    def _resume(self) -> None:
+        self._paused = False
         self._lockstep_publish()
 
     def _now_ns(self) -> int:
@@ -463,34 +501,12 @@ class SimPlantNode(Node):
         if self.lockstep:
             sim = self.k * self.period_s
             stats = {'steps': self.k, 'loop_wall_s': self._loop_wall, 'resends': self._resends,
+                     'recorder_waits': self._recorder_waits,
                      'real_time_factor': sim / self._loop_wall if self._loop_wall else None}
         else:
             stats = timing_stats(self._tick_wall, self._latency_ns, self.period_ns)
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_text(json.dumps(stats, indent=2))
-
-
-def timing_stats(tick_wall_ns: list[int], latency_ns: list[int], period: int) -> dict:
-    """Achieved rate, period jitter (deviation of the tick interval from T), missed periods
-    (intervals above 1.5 T) and latency percentiles."""
-    ticks = np.asarray(tick_wall_ns, dtype=np.int64)
-    out: dict[str, Any] = {'ticks': int(ticks.size), 'period_s': period * 1e-9}
-    if ticks.size > 2:
-        dt = np.diff(ticks).astype(float)
-        jitter = np.abs(dt - period) * 1e-3  # us
-        out.update({
-            'rate_hz': float((ticks.size - 1) / ((ticks[-1] - ticks[0]) * 1e-9)),
-            'jitter_us': {'p50': float(np.percentile(jitter, 50)),
-                          'p99': float(np.percentile(jitter, 99)), 'max': float(jitter.max())},
-            'missed_periods': int(np.sum(dt > 1.5 * period)),
-            'missed_total': int(np.sum(np.maximum(np.round(dt / period) - 1, 0))),
-        })
-    lat = np.asarray(latency_ns, dtype=float) * 1e-3
-    if lat.size:
-        out['latency_us'] = {'p50': float(np.percentile(lat, 50)),
-                             'p99': float(np.percentile(lat, 99)), 'max': float(lat.max()),
-                             'n': int(lat.size)}
-    return out
 
 
 def main(args: list[str] | None = None) -> int:

@@ -11,11 +11,19 @@ type of one of our own topic names (:data:`KNOWN_TYPES`, so the recorder can sta
 nodes it records). Every type is resolved (schema text and Python class) before the output file is
 created: an unknown or unresolvable type exits with status 2 and writes nothing.
 SIGINT / SIGTERM close the file properly (summary, footer) and exit 0.
+
+Progress (``progress_period_s``, default 0.05 s of wall time; 0 = off): when ``/clock`` is
+recorded, ``~/progress`` (rosgraph_msgs/Clock, reliable keep-last 1) carries the sim time of the
+newest ``/clock`` written, i.e. how far the file has got.  The lockstep ``sim_plant`` waits when
+it runs more than ``max_recorder_lag_s`` ahead of it: the reader histories (``qos_depth``) can
+then never overflow, however long the run (without it a long lockstep run outran the recorder
+and lost samples).
 """
 from __future__ import annotations
 
 import importlib
 import json
+import math
 import signal
 import struct
 import sys
@@ -26,11 +34,18 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock as ClockMsg
 
+from csea_ros.nodes.scheduling import (
+    apply_realtime_priority,
+    declare_realtime_priority,
+    make_executor,
+)
 from csea_ros.recording.mcap_recorder import (
     DEFAULT_CHUNK_SIZE,
     DEFAULT_MAX_CHUNK_INTERVAL_S,
@@ -93,6 +108,7 @@ class RecorderNode(Node):
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(NODE_NAME, **node_kwargs)
+        self.realtime_priority = declare_realtime_priority(self)
         p_str, p_arr = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_STRING_ARRAY
         p_int, p_dbl = ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE
         p_bool = ParameterType.PARAMETER_BOOL
@@ -120,6 +136,9 @@ class RecorderNode(Node):
             'Longest wait for topics without a given type to appear in the graph (s).', p_dbl))
         self.declare_parameter('qos_depth', 1000, _descriptor(
             'Subscription history depth (keep_last).', p_int))
+        self.declare_parameter('progress_period_s', 0.05, _descriptor(
+            'Publish ~/progress (sim time of the newest /clock written) this often (wall s); '
+            '0: off.', p_dbl))
 
         topics = list(self.get_parameter('topics').value or [])
         types = [t for t in (self.get_parameter('types').value or []) if t]
@@ -178,6 +197,17 @@ class RecorderNode(Node):
         self._clock_topic = clock_name if type_of.get(clock_name) == \
             'rosgraph_msgs/msg/Clock' else None
         self._sim_ns = 0
+        progress_s = float(self.get_parameter('progress_period_s').value)
+        if not (math.isfinite(progress_s) and progress_s >= 0.0):
+            raise RecorderConfigError(f'progress_period_s must be a finite number >= 0, got '
+                                      f'{progress_s!r}')
+        self._progress_msg = ClockMsg()
+        self._pub_progress = None
+        if self._clock_topic is not None and progress_s > 0:
+            self._pub_progress = self.create_publisher(
+                ClockMsg, '~/progress', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+            self.create_timer(progress_s, self._publish_progress,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._subscriptions_raw = [
             self.create_subscription(classes[name], name, self._make_callback(name), qos,
                                      raw=True)
@@ -185,6 +215,11 @@ class RecorderNode(Node):
         self.get_logger().info(
             f'recording {len(type_of)} topics to {self.recorder.path}: '
             + ', '.join(f'{n} [{t}]' for n, t in type_of.items()))
+
+    def _publish_progress(self) -> None:
+        msg = self._progress_msg
+        msg.clock.sec, msg.clock.nanosec = divmod(self._sim_ns, 1_000_000_000)
+        self._pub_progress.publish(msg)
 
     # -- configuration helpers ---------------------------------------------------------------
     def _resolve_name(self, topic: str) -> str:
@@ -314,14 +349,6 @@ def drain(executor: Executor, node: RecorderNode) -> None:
             return
 
 
-def _make_executor() -> Executor:
-    try:
-        from rclpy.experimental import EventsExecutor  # Kilted, recent Jazzy
-    except ImportError:
-        return SingleThreadedExecutor()
-    return EventsExecutor()
-
-
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``recorder`` executable. Returns the process exit status."""
     stop = {'signal': None}
@@ -346,8 +373,9 @@ def main(args: list[str] | None = None) -> int:
         except RecorderConfigError as err:
             print(f'[recorder] error: {err}', file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
-        executor = _make_executor()
+        executor = make_executor()
         executor.add_node(node)
+        apply_realtime_priority(node)
         try:
             while stop['signal'] is None and rclpy.ok():
                 executor.spin_once(timeout_sec=0.05)

@@ -40,6 +40,15 @@ def test_friction_identified_from_a_csea_run_recording(tmp_path: Path) -> None:
     assert proc.returncode in (0, 1), proc.stdout[-2000:] + proc.stderr[-2000:]
     mcap = out / 'run.mcap'
     assert mcap.is_file()
+    # 11000 steps, more than the queues hold (LOCKSTEP_DEPTH 5000): the plant keeps within
+    # max_recorder_lag_s of the recorder's progress, so not one sample is lost
+    from csea_ros.analysis.bag import read_run
+    from csea_ros.nodes.common import LOCKSTEP_DEPTH
+    run = read_run(mcap)
+    assert 11000 > LOCKSTEP_DEPTH
+    for topic in ('joint_states', 'ground_contact', 'actuator_command', 'controller_state',
+                  'sim/ground_truth'):
+        assert run.message_count(topic) == 11000, topic
     params = tmp_path / 'identified.yaml'
     res = run_cli('identify', str(mcap), '--out', str(params))
     assert res.returncode == 0, res.stderr

@@ -3,7 +3,9 @@ the real-time scheduling switch."""
 from __future__ import annotations
 
 import os
-import threading
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -25,49 +27,46 @@ def test_clock_period_rejects_bad_values(bad: float) -> None:
         clock_period_steps(bad, 1_000_000)
 
 
+CHILD = """
+import os, threading
+from csea_ros.nodes.scheduling import set_realtime_priority
+started, stop = threading.Event(), threading.Event()
+t = threading.Thread(target=lambda: (started.set(), stop.wait()))
+t.start()
+started.wait()
+failure = set_realtime_priority(7)
+if failure is not None:
+    print('unavailable', failure)
+else:
+    later = []
+    t2 = threading.Thread(target=lambda: later.append(
+        os.sched_getscheduler(0) == os.SCHED_FIFO and os.sched_getparam(0).sched_priority == 7))
+    t2.start()
+    t2.join()
+    tasks = [int(x) for x in os.listdir('/proc/self/task')]
+    ok = all(os.sched_getscheduler(x) == os.SCHED_FIFO
+             and os.sched_getparam(x).sched_priority == 7 for x in tasks)
+    print(ok, later[0], len(tasks))
+stop.set()
+t.join()
+"""
+
+
 def test_realtime_priority_reaches_every_thread_or_says_why() -> None:
     """In a child process (the test runner keeps its own scheduling): every thread alive when
     it is set, and one started after, runs SCHED_FIFO at the priority; without the capability
     the reason comes back and nothing changed."""
-    read, write = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # child
-        code = 1
-        try:
-            started = threading.Event()
-            stop = threading.Event()
-            t = threading.Thread(target=lambda: (started.set(), stop.wait()))
-            t.start()
-            started.wait()
-            failure = set_realtime_priority(7)
-            if failure is not None:
-                os.write(write, f'unavailable {failure}'.encode())
-            else:
-                later: list[int] = []
-                t2 = threading.Thread(target=lambda: later.append(
-                    os.sched_getscheduler(0) == os.SCHED_FIFO
-                    and os.sched_getparam(0).sched_priority == 7))
-                t2.start()
-                t2.join()
-                tasks = [int(x) for x in os.listdir('/proc/self/task')]
-                ok = all(os.sched_getscheduler(x) == os.SCHED_FIFO
-                         and os.sched_getparam(x).sched_priority == 7 for x in tasks)
-                os.write(write, f'{ok} {later[0]} {len(tasks)}'.encode())
-            stop.set()
-            t.join()
-            code = 0
-        finally:
-            os._exit(code)
-    os.close(write)
-    _, status = os.waitpid(pid, 0)
-    answer = os.read(read, 200).decode()
-    os.close(read)
-    assert os.waitstatus_to_exitcode(status) == 0
+    root = Path(__file__).resolve().parents[2]
+    r = subprocess.run([sys.executable, '-c', CHILD], capture_output=True, text=True,
+                       timeout=60, cwd=root,
+                       env={**os.environ, 'PYTHONPATH': os.pathsep.join(
+                           [str(root), os.environ.get('PYTHONPATH', '')])})
+    assert r.returncode == 0, r.stderr
+    answer = r.stdout.strip()
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the runner is untouched
     if answer.startswith('unavailable'):
         assert 'Error' in answer  # a reason, e.g. PermissionError: Operation not permitted
-        assert os.sched_getscheduler(0) == os.SCHED_OTHER
         return
     ok, later_ok, n_tasks = answer.split()
     assert (ok, later_ok) == ('True', 'True') and int(n_tasks) >= 2  # main + the helper
-    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the parent is untouched
     assert set_realtime_priority(0) is not None and set_realtime_priority(99) is not None
