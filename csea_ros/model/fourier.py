@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 BASE_FREQUENCY_RAD_PER_PERCENT = 2.0 * math.pi / 100.0  # 0.0628 (section 4.1)
 
@@ -104,6 +103,10 @@ def fit_gait_cycle(percent: np.ndarray, values: np.ndarray, order: int = 8,
         raise ValueError('fit_gait_cycle: percent must increase strictly')
     if repetitions < 1 or repetitions % 2 == 0:
         raise ValueError('fit_gait_cycle: repetitions must be odd (a middle cycle is kept)')
+    # local: scipy.interpolate takes 0.4 s to import, and only a fit needs it (a node that
+    # evaluates a stored series, the recorder and the analysis would pay it at every start)
+    from scipy.interpolate import CubicSpline
+
     period = 100.0
     spline = CubicSpline(percent, values)
     x_cycle = np.linspace(0.0, period, points_per_cycle, endpoint=False)

@@ -417,8 +417,18 @@ def missing_params_files(argv: list[str]) -> list[str]:
 
 
 def main_for(node_factory: Callable[[], Any], name: str, doc: str,
-             argv: list[str] | None = None) -> int:
-    """Run a node until SIGINT/SIGTERM or until it sets ``node.finished``; clean shutdown."""
+             argv: list[str] | None = None, *,
+             config_errors: tuple[type[Exception], ...] = (),
+             after_spin: Callable[[Any], None] | None = None,
+             before_close: Callable[[Any, Any], None] | None = None) -> int:
+    """Run a node until SIGINT/SIGTERM or until it sets ``node.finished``; clean shutdown.
+
+    ``config_errors``: exceptions of the factory that mean "cannot start with this
+    configuration" (exit 2 with their message, like ParameterError); ``after_spin(node)`` runs
+    after every executor turn (the recorder's flush tick); ``before_close(executor, node)`` once
+    the loop ends, before ``node.close()`` (the recorder drains its queues there).  An exception
+    in the loop or in either hook is reported and exits 1; ``close()`` still runs, so a
+    recorder keeps what it has written."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -452,6 +462,9 @@ def main_for(node_factory: Callable[[], Any], name: str, doc: str,
         except ParameterError as err:
             print(f'[{name}] error: invalid parameter: {err}', file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
+        except config_errors as err:
+            print(f'[{name}] error: {err}', file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
         except Exception as err:  # rclpy parameter type/range exceptions
             kind = type(err).__name__
             if 'Parameter' in kind:
@@ -466,6 +479,10 @@ def main_for(node_factory: Callable[[], Any], name: str, doc: str,
         try:
             while stop['signal'] is None and rclpy.ok() and not getattr(node, 'finished', False):
                 executor.spin_once(timeout_sec=0.05)
+                if after_spin is not None:
+                    after_spin(node)
+            if before_close is not None:
+                before_close(executor, node)
             linger = float(getattr(node, 'linger_s', 0.0)) if stop['signal'] is None else 0.0
             if linger > 0:  # let reliable retransmissions of the last samples complete
                 import time

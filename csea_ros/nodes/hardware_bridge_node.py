@@ -53,7 +53,9 @@ last rate for at most ``imu.max_extrapolation_s``.  A sample older than
 
 Safe state and recovery.  Causes (each latched, with its reason on ``/diagnostics`` at ERROR):
 command older than ``watchdog.command_timeout_s`` (armed by the first command; before it the
-bridge holds current 0 and the brake per policy), non-finite command, ``estop`` true, IMU stale
+bridge holds current 0 and the brake per policy; the age counts the bridge loop's running time,
+so a freeze of the bridge itself is not taken for the controller's silence: see
+:class:`~csea_ros.nodes.timing.InputAge`), non-finite command, ``estop`` true, IMU stale
 or unplugged or sending garbage, any drive fault of the driver (EMCY by name, e.g. over-current
 0x2310; heartbeat lost for ``watchdog.heartbeat_timeout_s``; statusword FAULT; missing
 feedback), CAN bus-off (error frames with the bus-off flag from the CAN controller, or a send
@@ -140,7 +142,7 @@ from .common import (
     system_specs,
 )
 from .sim_plant_node import ground_truth_message
-from .timing import timing_stats
+from .timing import InputAge, timing_stats
 
 NODE_NAME = 'hardware_bridge'
 #: ground_contact is published on change and at least this often (s)
@@ -590,7 +592,9 @@ class HardwareBridgeNode(Node):
         self._io = threading.RLock()
         self._stop = threading.Event()
         self._cmd: ActuatorCommand | None = None
-        self._cmd_arrival_s: float | None = None
+        # the command's age in the loop's running time (a stall of the bridge itself is not the
+        # controller's silence: its commands are queued in DDS until the bridge wakes)
+        self._cmd_age = InputAge(self.period_s)
         self._estop = False
         self.faults: dict[str, str] = {}  # cause -> reason (latched)
         self._faults_changed = False
@@ -734,8 +738,8 @@ class HardwareBridgeNode(Node):
 
     # -- inputs -----------------------------------------------------------------------------------
     def _on_command(self, msg: ActuatorCommand) -> None:
-        now = time.monotonic()
-        self._cmd, self._cmd_arrival_s = msg, now
+        self._cmd = msg
+        self._cmd_age.arrived(time.monotonic())
         if self.command_log is not None:
             self.command_log.append((time.time(), float(msg.motor_torque)))
 
@@ -776,11 +780,11 @@ class HardwareBridgeNode(Node):
         """Latch every present cause (called each period under the io lock)."""
         if self._estop:
             self._latch('estop', 'estop received')
-        cmd, arrival = self._cmd, self._cmd_arrival_s
+        cmd, age = self._cmd, self._cmd_age.age(now)
         timeout = float(self.values['watchdog.command_timeout_s'])
-        if arrival is not None and now - arrival > timeout:
+        if age is not None and age > timeout:
             self._latch('command_watchdog', f'no actuator_command for '
-                        f'{(now - arrival) * 1e3:.0f} ms (watchdog {timeout * 1e3:.0f} ms)')
+                        f'{age * 1e3:.0f} ms (watchdog {timeout * 1e3:.0f} ms)')
         if cmd is not None and not math.isfinite(cmd.motor_torque):
             self._latch('bad_command', f'non-finite torque command {cmd.motor_torque!r}')
         problem = self._imu_problem(now)
@@ -831,6 +835,7 @@ class HardwareBridgeNode(Node):
         self._ticks += 1
         imu.poll()
         now = time.monotonic()
+        self._cmd_age.loop_tick(now)
         self._check_causes(now)
         safe = bool(self.faults)
         cmd = self._cmd
@@ -993,11 +998,12 @@ class HardwareBridgeNode(Node):
                    {'policy': brake.policy.value, 'commanded_engaged': brake.commanded_engaged,
                     'output_confirmed': brake.output_confirmed,
                     'reported_engaged': brake.reported_engaged, 'holding': brake.holding})
-        age = None if self._cmd_arrival_s is None else now - self._cmd_arrival_s
+        age = self._cmd_age.age(now)
         w = status('watchdog', err if 'command_watchdog' in faults else ok,
                    faults.get('command_watchdog', 'ok' if age is not None else 'not armed'),
                    NODE_NAME,
                    {'command_age_s': f'{age:.4f}' if age is not None else 'none',
+                    'loop_stalled_s': f'{self._cmd_age.stalled_s:.3f}',
                     'command_timeout_s': self.values['watchdog.command_timeout_s'],
                     'estop': self._estop})
         msg = DiagnosticArray()
@@ -1013,9 +1019,9 @@ class HardwareBridgeNode(Node):
         if cause == 'estop':
             return 'estop is still true' if self._estop else None
         if cause == 'command_watchdog':
-            arrival = self._cmd_arrival_s
+            age = self._cmd_age.age(now)
             timeout = float(self.values['watchdog.command_timeout_s'])
-            if arrival is None or now - arrival > timeout:
+            if age is None or age > timeout:
                 return 'actuator_command still stale'
             return None
         if cause == 'bad_command':

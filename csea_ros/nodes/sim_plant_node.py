@@ -31,15 +31,15 @@ Clock modes (``clock_mode``, read-only):
   previous tick (:class:`~csea_ros.hardware.plant_shaft.PlantShaft` with a clock, in period-sized
   chunks, a gap capped at 50 ms: a late tick holds the command longer, as on the bench, and
   the plant keeps time with the reference) with the newest command; a command older than
-  ``command_timeout_s`` (or none) is replaced by the safe state: zero torque, brake released
-  (the specimen's brake is energised = locked and releases on power loss, so this is what a dead
-  controller gets).  Stamps are the node's clock.  ``imu`` goes out at ``imu_rate_hz``
-  (50 Hz, the Razor's rate) and ``ground_contact`` when it changes plus every
-  ``realtime_contact_heartbeat_s`` (the controller bounds the contact's age by its
-  ``max_contact_age_s``).  Timing figures
-  (period jitter, missed periods, sensor-to-command latency = command arrival minus the stamp of
-  the state it answers) are written to ``stats_path`` at exit (lockstep: loop wall time and
-  real-time factor).
+  ``command_timeout_s`` of the loop's running time (a freeze of this process itself does not
+  age it: :class:`~csea_ros.nodes.timing.InputAge`) or none is replaced by the safe state:
+  zero torque, brake released (the specimen's brake is energised = locked and releases on
+  power loss, so this is what a dead controller gets).  Stamps are the node's clock.  ``imu``
+  goes out at ``imu_rate_hz`` (50 Hz, the Razor's rate) and ``ground_contact`` when it
+  changes plus every ``realtime_contact_heartbeat_s`` (the controller bounds the contact's age
+  by its ``max_contact_age_s``).  Timing figures (period jitter, missed periods,
+  sensor-to-command latency = command arrival minus the stamp of the state it answers) are
+  written to ``stats_path`` at exit (lockstep: loop wall time and real-time factor).
 
 Topics (relative names; QoS reliable keep-last 1000 (REALTIME_DEPTH: a lagging recorder must not
 block the loop's publish), lockstep 5000 (LOCKSTEP_DEPTH): the recorder
@@ -101,7 +101,7 @@ from .common import (
     stamp_ns,
     system_specs,
 )
-from .timing import timing_stats
+from .timing import InputAge, timing_stats
 
 NODE_NAME = 'sim_plant'
 
@@ -167,7 +167,7 @@ class SimPlantNode(Node):
                      'max_recorder_lag_s'):
             require_nonnegative(name, self.get_parameter(name).value)
         self.linger_s = float(self.get_parameter('linger_s').value)
-        self.command_timeout_ns = int(float(self.get_parameter('command_timeout_s').value) * 1e9)
+        self.command_timeout_s = float(self.get_parameter('command_timeout_s').value)
         self.wait_for = parse_conditions(list(self.get_parameter('wait_for').value or []),
                                          ('pub', 'sub', 'node'))
 
@@ -237,7 +237,9 @@ class SimPlantNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # realtime bookkeeping
         self._cmd: ActuatorCommand | None = None
-        self._cmd_arrival_ns = 0
+        # realtime: the command's age in the loop's running time (a freeze of this process is
+        # the bench's host freezing: the drive holds its setpoint, the controller is not silent)
+        self._cmd_age = InputAge(self.period_s)
         self._tick_wall: list[int] = []
         self._latency_ns: list[int] = []
         self._state_stamps: dict[int, int] = {}
@@ -341,6 +343,8 @@ class SimPlantNode(Node):
 
     def _lockstep_watch(self) -> None:
         now = time.monotonic()
+        if self.finished:  # done, or gave up waiting for the graph: say it once
+            return
         if not self._started:
             if self._graph_ready():
                 if self._ready_since is None:
@@ -360,8 +364,6 @@ class SimPlantNode(Node):
                 self.get_logger().error(f'graph not ready after start_timeout_s: {self.wait_for}')
                 self.exit_status = 1
                 self.finished = True
-            return
-        if self.finished:
             return
         if self._paused:  # waiting for the recorder (its progress may also stop coming)
             if not self._recorder_behind():
@@ -388,9 +390,8 @@ class SimPlantNode(Node):
             self._lockstep_command(msg)
         else:
             self._cmd = msg
-            arrival = self._now_ns()
-            self._cmd_arrival_ns = arrival
-            self._latency_ns.append(arrival - stamp_ns(msg.header.stamp))
+            self._cmd_age.arrived(time.monotonic())
+            self._latency_ns.append(self._now_ns() - stamp_ns(msg.header.stamp))
 
     def _lockstep_command(self, msg: ActuatorCommand) -> None:
         if not self._started or self.finished or stamp_ns(msg.header.stamp) != \
@@ -474,8 +475,11 @@ class SimPlantNode(Node):
         wall = time.monotonic_ns()
         self._tick_wall.append(wall)
         now = self._now_ns()
+        t = wall * 1e-9
+        self._cmd_age.loop_tick(t)
         if self.k > 0:
-            cmd = self._cmd if now - self._cmd_arrival_ns <= self.command_timeout_ns else None
+            age = self._cmd_age.age(t)
+            cmd = self._cmd if age is not None and age <= self.command_timeout_s else None
             torque, brake = self._safe(cmd)
             # the wall time since the last tick (a late tick holds the command longer, as on
             # the bench; capped): the plant keeps time with the reference and the controller

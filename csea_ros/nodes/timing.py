@@ -1,7 +1,9 @@
-"""Timing figures of a periodic loop (no ROS: used by ``sim_plant``, ``hardware_bridge`` and
-``benchmarks/platform_floor.py``, so the graph and the machine's floor are counted alike)."""
+"""Timing of a periodic loop (no ROS): the figures used by ``sim_plant``, ``hardware_bridge`` and
+``benchmarks/platform_floor.py``, so the graph and the machine's floor are counted alike, and
+the stall-aware input age behind the command watchdogs of ``sim_plant`` and ``hardware_bridge``."""
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numpy as np
@@ -31,3 +33,53 @@ def timing_stats(tick_wall_ns: list[int], latency_ns: list[int], period: int) ->
                              'p99': float(np.percentile(lat, 99)), 'max': float(lat.max()),
                              'n': int(lat.size)}
     return out
+
+
+class InputAge:
+    """Age of a loop's latest input counted in the loop's own running time.
+
+    A watchdog asks "how long has the loop run without a new command?".  When the consuming
+    process itself is frozen (this VM freezes whole processes for 80-300 ms), the producer's
+    messages wait in DDS and arrive only after the loop's first tick on waking; measured on the
+    wall clock that tick would blame the producer for the consumer's own stall.  Here a tick
+    interval longer than ``stall_after_periods`` periods counts as a stall of its length minus
+    one period, and only the part of it after the input's arrival is taken off the input's
+    age.  A producer that is really gone is still caught: its age grows with every period the
+    loop runs.  The stall itself is the loop's own fault, counted by :func:`timing_stats` and,
+    on the bench, caught by the drive's heartbeat consumer.
+
+    Thread-safe (inputs arrive on the executor's thread, ticks on the loop's); seconds of one
+    monotonic clock.
+    """
+
+    def __init__(self, period_s: float, stall_after_periods: float = 2.0) -> None:
+        if not period_s > 0.0 or not stall_after_periods >= 1.0:
+            raise ValueError('InputAge: period_s must be > 0 and stall_after_periods >= 1')
+        self.period_s = float(period_s)
+        self.stall_after_s = float(stall_after_periods) * self.period_s
+        self._lock = threading.Lock()
+        self._arrival: float | None = None
+        self._credit_s = 0.0  # stall time since the arrival
+        self._last_tick: float | None = None
+        self.stalled_s = 0.0  # all stall time seen (diagnostics)
+
+    def arrived(self, now: float) -> None:
+        with self._lock:
+            self._arrival, self._credit_s = now, 0.0
+
+    def loop_tick(self, now: float) -> None:
+        with self._lock:
+            last, self._last_tick = self._last_tick, now
+            if last is None or now - last <= self.stall_after_s:
+                return
+            stall_start = last + self.period_s
+            self.stalled_s += now - stall_start
+            if self._arrival is not None:
+                self._credit_s += max(0.0, now - max(stall_start, self._arrival))
+
+    def age(self, now: float) -> float | None:
+        """Seconds the loop has run since the latest input (None before the first)."""
+        with self._lock:
+            if self._arrival is None:
+                return None
+            return max(0.0, now - self._arrival - self._credit_s)

@@ -24,12 +24,10 @@ from __future__ import annotations
 import importlib
 import json
 import math
-import signal
 import struct
 import sys
 import time
 from collections.abc import Callable
-from types import FrameType
 from typing import Any
 
 import rclpy
@@ -38,14 +36,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from csea_ros.nodes.scheduling import (
-    apply_realtime_priority,
-    declare_realtime_priority,
-    make_executor,
-)
+from csea_ros.nodes.common import main_for
+from csea_ros.nodes.scheduling import declare_realtime_priority
 from csea_ros.recording.mcap_recorder import (
     DEFAULT_CHUNK_SIZE,
     DEFAULT_MAX_CHUNK_INTERVAL_S,
@@ -70,9 +64,6 @@ DEFAULT_TOPICS = ['joint_states', 'imu', 'ground_contact', 'reference', 'gait_ph
 # Documented types of our topics (ARCHITECTURE.md), used when the graph does not (yet) show a
 # topic. Keys are the names as given in ``topics`` (before namespace resolution).
 KNOWN_TYPES = dict(TOPIC_TYPES)
-EXIT_OK = 0
-EXIT_RUNTIME_ERROR = 1
-EXIT_CONFIG_ERROR = 2
 
 
 class RecorderConfigError(RuntimeError):
@@ -351,51 +342,10 @@ def drain(executor: Executor, node: RecorderNode) -> None:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``recorder`` executable. Returns the process exit status."""
-    stop = {'signal': None}
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        stop['signal'] = signum
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        rclpy.init(args=args if args is not None else sys.argv,
-                   signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as err:  # bad --ros-args: rclpy reports RCLError
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        print(f'[recorder] error: cannot initialise ROS: {err}', file=sys.stderr, flush=True)
-        return EXIT_CONFIG_ERROR
-    node: RecorderNode | None = None
-    status = EXIT_OK
-    try:
-        try:
-            node = RecorderNode()
-        except RecorderConfigError as err:
-            print(f'[recorder] error: {err}', file=sys.stderr, flush=True)
-            return EXIT_CONFIG_ERROR
-        executor = make_executor()
-        executor.add_node(node)
-        apply_realtime_priority(node)
-        try:
-            while stop['signal'] is None and rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
-                node.recorder.tick()
-            drain(executor, node)
-        except Exception as err:  # disk full, ...: keep what is written, exit non-zero
-            print(f'[recorder] error while recording: {err!r}', file=sys.stderr, flush=True)
-            status = EXIT_RUNTIME_ERROR
-        finally:
-            executor.remove_node(node)
-            node.close()
-            executor.shutdown()
-        return status
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    return main_for(RecorderNode, NODE_NAME, __doc__, args,
+                    config_errors=(RecorderConfigError,),
+                    after_spin=lambda node: node.recorder.tick(),
+                    before_close=drain)
 
 
 if __name__ == '__main__':

@@ -9,8 +9,10 @@ the invalid-parameter tests start their own short-lived processes.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -156,10 +158,10 @@ class Probe:
         rclpy.shutdown(context=self.ctx)
 
 
-@pytest.fixture(scope='module')
-def bridge() -> Iterator[tuple[subprocess.Popen, Probe]]:
+@contextlib.contextmanager
+def bridge_process(args: dict[str, str]) -> Iterator[tuple[subprocess.Popen, Probe]]:
+    """A bridge process and a probe in a domain of their own, up to its first joint_states."""
     domain = domain_id()
-    args = dict(BRIDGE_ARGS, **{'can.channel': f'bridge-test-{os.getpid()}'})
     proc = subprocess.Popen(bridge_cmd(args), env=node_env(domain), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True,
                             cwd=REPO)
@@ -173,9 +175,13 @@ def bridge() -> Iterator[tuple[subprocess.Popen, Probe]]:
         probe.sending = False
         probe.close()
         if proc.poll() is None:
-            rc, out, _ = stop(proc, timeout=15)
-            bridge.output = out  # type: ignore[attr-defined]
-            bridge.rc = rc  # type: ignore[attr-defined]
+            stop(proc, timeout=15)
+
+
+@pytest.fixture(scope='module')
+def bridge() -> Iterator[tuple[subprocess.Popen, Probe]]:
+    with bridge_process(dict(BRIDGE_ARGS, **{'can.channel': f'bridge-test-{os.getpid()}'})) as b:
+        yield b
 
 
 def _running(probe: Probe, torque: float = 0.0) -> None:
@@ -310,6 +316,50 @@ def test_sigint_disables_the_drive_in_order(bridge) -> None:
     assert 'NMT pre-operational sent' in out and 'controlword Shutdown 0x06: ok' in out
 
 
+def test_a_freeze_of_the_bridge_itself_does_not_trip_the_command_watchdog() -> None:
+    """The whole bridge process is stopped (SIGSTOP) for twice the command watchdog: on waking
+    it must not blame the controller for its own freeze (this VM freezes processes for up to
+    300 ms; CI once latched a 302 ms "silence" this way).  The probe pauses from 50 ms before the
+    freeze to 100 ms after it, so no command can reach the bridge before its first ticks: in
+    the loop's running time the silence is 150 ms, half the watchdog; on the wall clock it is
+    750 ms.  The IMU and heartbeat limits are raised above the freeze because the simulated
+    Razor and drive freeze with the bridge (a real Razor's frames wait in the tty buffer).  The
+    watchdog still latches when the commands really stop."""
+    freeze_s = 2 * COMMAND_TIMEOUT_S
+    args = dict(BRIDGE_ARGS, **{'can.channel': f'bridge-freeze-{os.getpid()}',
+                                'watchdog.imu_stale_s': '2.0',
+                                'watchdog.heartbeat_timeout_s': '2.0',
+                                'can.max_missed_feedback': '1000'})
+    with bridge_process(args) as (proc, probe):
+        _running(probe, torque=1.0)
+        t0 = time.monotonic()
+        probe.sending = False
+        time.sleep(0.05)  # the last commands delivered (a sixth of the watchdog)
+        os.killpg(proc.pid, signal.SIGSTOP)
+        time.sleep(freeze_s)
+        os.killpg(proc.pid, signal.SIGCONT)
+        time.sleep(0.1)  # running, still no command: 150 ms of the loop's time, 750 ms of wall
+        probe.sending = True
+        st = wait_for(lambda: (s := probe.status('watchdog', time.monotonic() - 0.1))
+                      is not None and float(dict((kv.key, kv.value) for kv in s.values)[
+                          'loop_stalled_s']) > 0.8 * freeze_s and s, 5.0,
+                      'the freeze counted as a stall of the bridge loop')
+        time.sleep(0.5)
+        with probe.lock:
+            seen = [st for t, arr in probe.diag if t >= t0 for st in arr.status
+                    if st.name == 'hardware_bridge: safe state']
+        assert seen and all(x.level == DiagnosticStatus.OK for x in seen), \
+            [x.message for x in seen if x.level != DiagnosticStatus.OK]
+        assert st.level == DiagnosticStatus.OK
+        probe.sending = False  # the controller really goes silent
+        t1 = time.monotonic()
+        st = wait_for(lambda: (s := probe.status('safe state', t1)) is not None
+                      and s.level == DiagnosticStatus.ERROR and s, COMMAND_TIMEOUT_S + 2.0,
+                      'the watchdog ERROR after the commands stopped')
+        assert 'command_watchdog' in st.message
+        assert time.monotonic() - t1 >= 0.9 * COMMAND_TIMEOUT_S
+
+
 @pytest.mark.parametrize('override, message', [
     ({'brake.safe_state_policy': 'clamp'}, 'brake.safe_state_policy'),
     ({'imu.sign': '0'}, 'imu.sign'),
@@ -427,7 +477,8 @@ def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_pat
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert summary['graph']['plant'] == 'bridge' and summary['graph']['mode'] == 'realtime'
     assert summary['stable'] and summary['cycles'] >= 1
-    assert timing['faults'] == {}, timing['faults']  # no latched safe state during the run
+    # no latched safe state (a freeze of the bridge itself does not age commands: InputAge)
+    assert timing['faults'] == {}, timing['faults']
     a, w = sc.reference.amplitude_rad, 2 * math.pi * sc.reference.frequency_hz
     period = 1.0 / sc.params.controller.rate_hz
     from csea_ros.analysis.bag import read_run

@@ -41,7 +41,8 @@ def _run_node(module: str, *ros_args: str, timeout: float = 20.0) -> subprocess.
 @pytest.mark.parametrize('module', ['csea_ros.nodes.impedance_controller_node',
                                     'csea_ros.nodes.sim_plant_node',
                                     'csea_ros.nodes.reference_node',
-                                    'csea_ros.nodes.gait_phase_node'])
+                                    'csea_ros.nodes.gait_phase_node',
+                                    'csea_ros.recording.recorder_node'])
 def test_missing_params_file(module: str) -> None:
     r = _run_node(module, '--params-file', '/nonexistent/params.yaml')
     assert r.returncode == 2
@@ -183,3 +184,15 @@ def test_unknown_recorder_topic_and_bad_scenario(tmp_path: Path) -> None:
                        timeout=30)
     assert r.returncode == 2 and 'stiffness_nm_per_rad' in r.stderr
     assert not (tmp_path / 'bad').exists()
+
+
+def test_sim_plant_gives_up_once_when_the_graph_never_comes() -> None:
+    """Nothing else runs: after ``start_timeout_s`` the plant exits 1 with one clear error
+    (not one per watch tick) and never publishes a sample."""
+    r = _run_node('csea_ros.nodes.sim_plant_node', '--params-file',
+                  str(REPO / 'config' / 'nodes' / 'sim_plant.yaml'),
+                  '-p', 'start_timeout_s:=1.0', timeout=40)
+    assert r.returncode == 1, r.stdout + r.stderr
+    out = r.stdout + r.stderr
+    assert out.count('graph not ready after start_timeout_s') == 1, out
+    assert 'graph ready: starting' not in out

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from csea_ros.nodes.timing import timing_stats
+from csea_ros.nodes.timing import InputAge, timing_stats
 
 T = 1_000_000  # 1 ms in ns
 
@@ -28,3 +28,61 @@ def test_missed_periods_and_on_time_fraction_from_known_gaps() -> None:
 def test_too_few_ticks_give_counts_only() -> None:
     out = timing_stats([0, T], [], T)
     assert out == {'ticks': 2, 'period_s': 1e-3}
+
+
+def _ticks(age: InputAge, start: float, stop: float, period: float) -> float:
+    t = start
+    while t < stop - 1e-12:
+        age.loop_tick(t)
+        t += period
+    return t
+
+
+def test_input_age_grows_while_the_loop_runs_without_inputs() -> None:
+    age = InputAge(0.004)
+    assert age.age(0.0) is None  # not armed
+    age.arrived(0.0)
+    t = _ticks(age, 0.0, 0.5, 0.004)  # the producer is gone, the loop runs on time
+    assert age.age(t) == pytest.approx(t, abs=1e-9)
+    assert age.stalled_s == 0.0
+
+
+def test_a_stall_of_the_loop_itself_is_not_the_producers_silence() -> None:
+    age = InputAge(0.004)
+    _ticks(age, 0.0, 0.1, 0.004)
+    age.arrived(0.0995)  # the last command before the consumer froze
+    age.loop_tick(0.1)
+    age.loop_tick(0.4)  # 300 ms frozen; the queued commands are not yet delivered
+    # wall age 300.5 ms; running time since the arrival: 0.5 ms + one period
+    assert age.age(0.4) == pytest.approx(0.0005 + 0.004, abs=1e-9)
+    assert age.stalled_s == pytest.approx(0.3 - 0.004)
+    # a producer that is really gone is caught by the periods the loop then runs
+    t = _ticks(age, 0.404, 0.704, 0.004)
+    assert age.age(t) == pytest.approx(t - 0.0995 - (0.3 - 0.004), abs=1e-9)
+    assert age.age(t) > 0.3
+
+
+def test_only_loop_running_time_after_the_arrival_counts() -> None:
+    age = InputAge(0.004)
+    age.loop_tick(0.0)
+    age.arrived(0.2)  # the callback ran while the loop thread was late (window 4-300 ms)
+    age.loop_tick(0.3)
+    assert age.age(0.3) == pytest.approx(0.0, abs=1e-9)  # the loop has not run since
+    age.loop_tick(0.304)
+    age.loop_tick(0.308)
+    assert age.age(0.308) == pytest.approx(0.008, abs=1e-9)
+    age.arrived(0.31)  # a new input starts from zero credit
+    age.loop_tick(0.312)
+    assert age.age(0.312) == pytest.approx(0.002, abs=1e-9)
+
+
+def test_jitter_below_the_stall_threshold_is_wall_time() -> None:
+    age = InputAge(0.001, stall_after_periods=2.0)
+    age.loop_tick(0.0)
+    age.arrived(0.0)
+    age.loop_tick(0.0019)  # 1.9 periods: late, not a stall
+    assert age.age(0.0019) == pytest.approx(0.0019)
+    with pytest.raises(ValueError):
+        InputAge(0.0)
+    with pytest.raises(ValueError):
+        InputAge(0.001, stall_after_periods=0.5)
