@@ -98,8 +98,11 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     ``realtime_priority`` (SCHED_FIFO, 0 = off) goes to the plant (or the bridge) and the
     controller; in lockstep also to the recorder (the plant waits for the recorder's progress,
     and with the loop at FIFO alone the recorder's DDS threads starved: sustained real-time
-    factor 0.59 against 1.0 with the recorder at the same priority, measured).  reference and
-    gait_phase keep normal priority and take the CPU the loop leaves."""
+    factor 0.59 against 1.0 with the recorder at the same priority, measured); in real time
+    also to the reference (the controller commands zero torque on a reference older than
+    max_reference_age_s: beside a busy core the reference, at normal priority, went silent for
+    100 ms while plant and controller ran, measured).  gait_phase keeps normal priority and
+    takes the CPU the loop leaves."""
     from ..nodes.common import LOCKSTEP_DEPTH, nest, scenario_to_values
     lockstep = mode == 'lockstep'
     shared = scenario_to_values(scenario)
@@ -150,10 +153,12 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
         ready = {'reference': ['pub:reference:2'],
                  'impedance_controller': ['pub:actuator_command:1', 'sub:reference:1'],
                  'gait_phase': ['pub:gait_phase:1']}
+    own = {'reference': {'realtime_priority': 0 if lockstep else realtime_priority}}
     doc = {'/**': {'ros__parameters': nest(shared)},
            '/impedance_controller': {'ros__parameters': {'ready_when': ready.pop(
                'impedance_controller'), **controller}},
-           **{f'/{name}': {'ros__parameters': {'ready_when': cond, **no_clock}}
+           **{f'/{name}': {'ros__parameters': {'ready_when': cond, **no_clock,
+                                               **own.get(name, {})}}
               for name, cond in ready.items()},
            '/recorder': {'ros__parameters': recorder}}
     if scenario.plant == 'bridge':

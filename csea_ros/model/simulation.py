@@ -173,6 +173,13 @@ def diverged(s: PlantState) -> bool:
     return not (math.isfinite(s.actuator_angle) and abs(s.actuator_angle) < 1e3)
 
 
+# What the plant applies without a valid command (none, too old, non-finite): zero torque, brake
+# released -- the specimen's brake is energised = locked and releases on power loss, so this is
+# what a dead controller gets (sim_plant's safe state).
+PLANT_SAFE_TORQUE_NM = 0.0
+PLANT_SAFE_BRAKE_ENGAGE = False
+
+
 def simulate(scenario: Scenario, gait: GaitModel | None = None,
              duration_s: float | None = None) -> RunLog:
     """Run the scenario in process and return the log (deterministic for a given seed)."""
@@ -201,8 +208,8 @@ def simulate(scenario: Scenario, gait: GaitModel | None = None,
     return RunLog(cols, period, scenario)
 
 
-__all__ = ['LOG_COLUMNS', 'RunLog', 'RunSetup', 'diverged', 'log_row', 'prepare_run', 'simulate',
-           'FsmState']
+__all__ = ['LOG_COLUMNS', 'PLANT_SAFE_BRAKE_ENGAGE', 'PLANT_SAFE_TORQUE_NM', 'RunLog', 'RunSetup',
+           'diverged', 'log_row', 'prepare_run', 'simulate', 'FsmState']
 
 
 def summarise(log: RunLog) -> dict:

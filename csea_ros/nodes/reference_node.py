@@ -57,6 +57,7 @@ from .common import (
     ModelParameters,
     ReadyMarker,
     clock_period_steps,
+    declare_realtime_priority,
     latest_only,
     main_for,
     period_ns,
@@ -79,6 +80,9 @@ RUNTIME_SETTABLE = {'reference.cycle_period_s', 'reference.subject_mass_kg',
 class ReferenceNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        # real time: a reference older than max_reference_age_s makes the controller command
+        # zero torque, so a starved reference process stops the knee's drive
+        self.realtime_priority = declare_realtime_priority(self)
         self.declare_parameter('lockstep', True, ParameterDescriptor(
             description='true: one sample per /clock tick at k T; false: wall-clock timer',
             type=ParameterType.PARAMETER_BOOL, read_only=True))

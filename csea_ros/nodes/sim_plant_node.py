@@ -82,7 +82,13 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from ..hardware.plant_shaft import PlantShaft
 from ..model.params import ParameterError
 from ..model.plant_io import GROUND_TRUTH_FIELDS, axis_angle_quaternion, measured_efforts
-from ..model.simulation import RunSetup, diverged, prepare_run
+from ..model.simulation import (
+    PLANT_SAFE_BRAKE_ENGAGE,
+    PLANT_SAFE_TORQUE_NM,
+    RunSetup,
+    diverged,
+    prepare_run,
+)
 from .common import (
     LOCKSTEP_DEPTH,
     READY_PREFIX,
@@ -441,9 +447,10 @@ class SimPlantNode(Node):
 
     @staticmethod
     def _safe(msg: ActuatorCommand | None) -> tuple[float, bool]:
-        """The command to apply: zero torque and brake released for none or a bad one."""
+        """The command to apply: the plant's safe command (zero torque, brake released) for
+        none or a bad one."""
         if msg is None or not math.isfinite(msg.motor_torque):
-            return 0.0, False
+            return PLANT_SAFE_TORQUE_NM, PLANT_SAFE_BRAKE_ENGAGE
         return float(msg.motor_torque), bool(msg.brake_engage)
 
     # -- real time ----------------------------------------------------------------------------

@@ -31,7 +31,7 @@ CHILD = """
 import os, threading
 from csea_ros.nodes.scheduling import set_realtime_priority
 started, stop = threading.Event(), threading.Event()
-t = threading.Thread(target=lambda: (started.set(), stop.wait()))
+t = threading.Thread(target=lambda: (started.set(), stop.wait()), daemon=True)
 t.start()
 started.wait()
 failure = set_realtime_priority(7)
@@ -43,10 +43,14 @@ else:
         os.sched_getscheduler(0) == os.SCHED_FIFO and os.sched_getparam(0).sched_priority == 7))
     t2.start()
     t2.join()
-    tasks = [int(x) for x in os.listdir('/proc/self/task')]
-    ok = all(os.sched_getscheduler(x) == os.SCHED_FIFO
-             and os.sched_getparam(x).sched_priority == 7 for x in tasks)
-    print(ok, later[0], len(tasks))
+    seen = []
+    for x in os.listdir('/proc/self/task'):
+        try:  # t2 may still be listed while it exits
+            seen.append(os.sched_getscheduler(int(x)) == os.SCHED_FIFO
+                        and os.sched_getparam(int(x)).sched_priority == 7)
+        except ProcessLookupError:
+            pass
+    print(all(seen), later[0], len(seen))
 stop.set()
 t.join()
 """

@@ -18,10 +18,14 @@ scenario: 1 kHz, 50 Hz IMU model, 640000-count encoder, 0.11 deg):
 (c) a stall of the plant's own loop of g_p seconds (the run's largest tick overrun): the plant
     is frozen while the reference moves A w g_p (after the stall the plant integrates at most
     50 ms at once, so it does not catch up: its state just continues);
-(d) a controller outage of g_c seconds (the run's maximum sensor-to-command latency): the plant
+(d) a controller outage of g_c seconds: the run's maximum sensor-to-command latency (the plant
     holds the last command, after ``command_timeout_s`` (csea-run: 100 ms) zero torque with the
-    brake released, so besides the reference moving A w g_c the pendulum loses at most the peak
-    motor torque of the in-process run over its inertia I_p: 1/2 (tau_peak / I_p) g_c^2.
+    brake released), or the largest gap between the recorded reference samples less
+    ``max_reference_age_s``, whichever is longer (the controller commands zero torque on a
+    reference older than that: a 100 ms reference gap beside a busy core made this test fail
+    before the reference ran at SCHED_FIFO).  Besides the reference moving A w g_c the pendulum
+    loses at most the peak motor torque of the in-process run over its inertia I_p:
+    1/2 (tau_peak / I_p) g_c^2.
 The larger of (c) and (d) counts, each g capped at 0.3 s.  With A = 10 deg, w = pi rad/s,
 tau_peak = 7.3 N m, I_p = 0.494 kg m^2: (d) is 1.6 + 1.1 deg at 50 ms, 3.1 + 4.2 deg at
 100 ms; this VM shows stalls of 80-100 ms even when idle.  The stability limit (20 deg, the
@@ -73,7 +77,11 @@ def test_realtime_bench_sine_is_stable_and_tracks(tmp_path: Path) -> None:
     period = sc.params.controller.period_s
     latency = min(0.1, timing['latency_us']['p99'] * 1e-6)
     g_plant = min(0.3, timing['jitter_us']['max'] * 1e-6)
-    g_ctrl = min(0.3, timing['latency_us']['max'] * 1e-6)
+    from csea_ros.analysis.bag import read_run
+    ref_stamps = np.sort(read_run(out / 'run.mcap', ['reference']).series(
+        'reference', 'header.stamp')[1].astype(np.int64))
+    ref_gap = float(np.diff(ref_stamps).max()) * 1e-9 - sc.params.controller.max_reference_age_s
+    g_ctrl = min(0.3, max(timing['latency_us']['max'] * 1e-6, ref_gap))
     sim = summarise(simulate(sc))
     accel = sim['peak_motor_torque_nm'] / sc.params.load.inertia_kg_m2  # rad/s^2
     outage = max(a * w * g_plant, a * w * g_ctrl + 0.5 * accel * g_ctrl ** 2)  # rad
@@ -82,6 +90,7 @@ def test_realtime_bench_sine_is_stable_and_tracks(tmp_path: Path) -> None:
     err = summary['knee_error_max_deg']['all']
     print(f'knee error max: real time {err:.3f} deg, in-process {sim_err:.3f} deg, tolerance '
           f'{tol:.2f} deg (latency p99 {latency * 1e3:.1f} ms, plant stall '
-          f'{g_plant * 1e3:.0f} ms, controller outage {g_ctrl * 1e3:.0f} ms)')
+          f'{g_plant * 1e3:.0f} ms, controller outage {g_ctrl * 1e3:.0f} ms, reference gap '
+          f'beyond its age limit {ref_gap * 1e3:.0f} ms)')
     assert np.isfinite(err)
     assert err <= sim_err + tol, (err, sim_err, tol)

@@ -1,0 +1,33 @@
+"""csea-run's params file (graph_params): which node gets SCHED_FIFO in which mode."""
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+from csea_ros.cli.run import graph_params  # noqa: E402
+from csea_ros.model.scenario import load_scenario  # noqa: E402
+from csea_ros.recording.topics import TOPIC_TYPES  # noqa: E402
+
+
+def _priorities(mode: str, scenario: str = 'bench_sine') -> dict[str, int]:
+    doc = graph_params(load_scenario(scenario, [('cycles', 1)]), mode, Path('/tmp/x.mcap'),
+                       dict(TOPIC_TYPES), realtime_priority=42)
+    return {name.lstrip('/'): int(section['ros__parameters'].get('realtime_priority', 0))
+            for name, section in doc.items() if name != '/**'}
+
+
+def test_real_time_puts_the_control_path_at_fifo() -> None:
+    # plant -> joint_states -> controller <- reference: each one late means zero torque
+    assert _priorities('realtime') == {'sim_plant': 42, 'impedance_controller': 42,
+                                       'reference': 42, 'gait_phase': 0, 'recorder': 0}
+
+
+def test_lockstep_puts_the_loop_and_the_recorder_at_fifo() -> None:
+    assert _priorities('lockstep') == {'sim_plant': 42, 'impedance_controller': 42,
+                                       'reference': 0, 'gait_phase': 0, 'recorder': 42}
+
+
+def test_the_bridge_takes_the_plants_priority() -> None:
+    p = _priorities('realtime', 'bench_sine_bridge')
+    assert p['hardware_bridge'] == 42 and 'sim_plant' not in p and p['reference'] == 42
