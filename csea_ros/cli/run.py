@@ -99,7 +99,7 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     controller; in lockstep also to the recorder (the plant waits for the recorder's progress,
     and with the loop at FIFO alone the recorder's DDS threads starved: sustained real-time
     factor 0.59 against 1.0 with the recorder at the same priority, measured); in real time
-    also to the reference (the controller commands zero torque on a reference older than
+    one below it to the reference (the controller commands zero torque on a reference older than
     max_reference_age_s: beside a busy core the reference, at normal priority, went silent for
     100 ms while plant and controller ran, measured).  gait_phase keeps normal priority and
     takes the CPU the loop leaves."""
@@ -153,7 +153,9 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
         ready = {'reference': ['pub:reference:2'],
                  'impedance_controller': ['pub:actuator_command:1', 'sub:reference:1'],
                  'gait_phase': ['pub:gait_phase:1']}
-    own = {'reference': {'realtime_priority': 0 if lockstep else realtime_priority}}
+    # one below the loop: the controller preempts the reference, never the other way round
+    own = {'reference': {'realtime_priority': 0 if lockstep or realtime_priority <= 1
+                         else realtime_priority - 1}}
     doc = {'/**': {'ros__parameters': nest(shared)},
            '/impedance_controller': {'ros__parameters': {'ready_when': ready.pop(
                'impedance_controller'), **controller}},

@@ -18,9 +18,10 @@ def _priorities(mode: str, scenario: str = 'bench_sine') -> dict[str, int]:
 
 
 def test_real_time_puts_the_control_path_at_fifo() -> None:
-    # plant -> joint_states -> controller <- reference: each one late means zero torque
+    # plant -> joint_states -> controller <- reference: each one late means zero torque; the
+    # reference (carried forward by its derivatives) one below, so the controller preempts it
     assert _priorities('realtime') == {'sim_plant': 42, 'impedance_controller': 42,
-                                       'reference': 42, 'gait_phase': 0, 'recorder': 0}
+                                       'reference': 41, 'gait_phase': 0, 'recorder': 0}
 
 
 def test_lockstep_puts_the_loop_and_the_recorder_at_fifo() -> None:
@@ -30,4 +31,12 @@ def test_lockstep_puts_the_loop_and_the_recorder_at_fifo() -> None:
 
 def test_the_bridge_takes_the_plants_priority() -> None:
     p = _priorities('realtime', 'bench_sine_bridge')
-    assert p['hardware_bridge'] == 42 and 'sim_plant' not in p and p['reference'] == 42
+    assert p['hardware_bridge'] == 42 and 'sim_plant' not in p and p['reference'] == 41
+
+
+def test_priority_one_or_off_leaves_the_reference_at_normal_priority() -> None:
+    for prio in (0, 1):
+        doc = graph_params(load_scenario('bench_sine', [('cycles', 1)]), 'realtime',
+                           Path('/tmp/x.mcap'), dict(TOPIC_TYPES), realtime_priority=prio)
+        assert doc['/reference']['ros__parameters']['realtime_priority'] == 0
+        assert doc['/impedance_controller']['ros__parameters']['realtime_priority'] == prio
