@@ -1,0 +1,123 @@
+"""sim_plant in real time as a real process over DDS (loopback, a domain of its own), driven by a
+test-side node that publishes ``actuator_command`` and reads the applied torque back from
+``joint_states`` (actuator effort = the torque the plant applied in that tick)."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+from helpers_nodes import REPO, domain_id, node_env, stop
+
+pytestmark = [pytest.mark.ros]
+
+rclpy = pytest.importorskip('rclpy')
+from csea_msgs.msg import ActuatorCommand  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from csea_ros.nodes.common import latest_only, reliable  # noqa: E402
+
+COMMAND_TIMEOUT_S = 0.1
+TORQUE_NM = 1.0
+
+
+class Driver:
+    """Commands TORQUE_NM at ~200 Hz while ``sending``; keeps (receipt time, applied torque)."""
+
+    def __init__(self, domain: int) -> None:
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node('plant_driver', context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.lock = threading.Lock()
+        self.applied: list[tuple[float, float]] = []
+        self.sending = True
+        self.pub = self.node.create_publisher(ActuatorCommand, 'actuator_command', reliable(100))
+        self.node.create_subscription(JointState, 'joint_states', self._on_js, latest_only())
+        self._run = True
+        self.threads = [threading.Thread(target=self._spin, daemon=True),
+                        threading.Thread(target=self._send, daemon=True)]
+        for t in self.threads:
+            t.start()
+
+    def _spin(self) -> None:
+        while self._run:
+            self.ex.spin_once(timeout_sec=0.02)
+
+    def _send(self) -> None:
+        while self._run:
+            if self.sending:
+                msg = ActuatorCommand()
+                msg.header.stamp = self.node.get_clock().now().to_msg()
+                msg.motor_torque = TORQUE_NM
+                msg.mode = ActuatorCommand.MODE_IMPEDANCE
+                self.pub.publish(msg)
+            time.sleep(0.005)
+
+    def _on_js(self, msg: JointState) -> None:
+        with self.lock:
+            self.applied.append((time.monotonic(), float(msg.effort[1])))
+
+    def since(self, t0: float) -> list[float]:
+        with self.lock:
+            return [a for t, a in self.applied if t >= t0]
+
+    def close(self) -> None:
+        self._run = False
+        for t in self.threads:
+            t.join(2)
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+def test_a_freeze_of_the_plant_itself_holds_the_command() -> None:
+    """The plant process is stopped (SIGSTOP) for 350 ms.  The driver pauses from 20 ms before
+    the freeze to 30 ms after it: 50 ms of the plant's running time without a command, half of
+    ``command_timeout_s``, but 400 ms of wall time.  Like a drive whose host froze, the plant
+    must go on applying the command (on the wall clock it would apply the safe state, zero
+    torque, until the next command arrived).  A driver that really stops still gets the safe
+    state within the timeout of running time."""
+    domain = domain_id()
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    cmd = [sys.executable, '-m', 'csea_ros.nodes.sim_plant_node', '--ros-args', '--params-file',
+           str(REPO / 'config' / 'nodes' / 'sim_plant.yaml'), '-p', 'clock_mode:=realtime',
+           '-p', 'use_sim_time:=false', '-p', f'command_timeout_s:={COMMAND_TIMEOUT_S}',
+           '-p', 'start_settle_s:=0.2']
+    proc = subprocess.Popen(cmd, env=node_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                            cwd=REPO)
+    driver = Driver(domain)
+    try:
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and TORQUE_NM not in driver.since(0.0):
+            assert proc.poll() is None, proc.communicate(timeout=5)[0]
+            time.sleep(0.02)
+        assert TORQUE_NM in driver.since(0.0), 'the plant never applied the command'
+        time.sleep(0.3)
+        t0 = time.monotonic()
+        driver.sending = False
+        time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGSTOP)
+        time.sleep(0.35)
+        os.killpg(proc.pid, signal.SIGCONT)
+        time.sleep(0.03)
+        driver.sending = True
+        time.sleep(0.3)
+        during = driver.since(t0)
+        assert len(during) > 50, len(during)  # the plant ran on after the freeze
+        assert all(a == TORQUE_NM for a in during), sorted(set(during))
+        t1 = time.monotonic()
+        driver.sending = False  # the driver really goes silent
+        time.sleep(COMMAND_TIMEOUT_S + 0.3)
+        after = driver.since(t1)
+        assert after[-1] == 0.0 and after[0] == TORQUE_NM, (after[0], after[-1])
+    finally:
+        driver.close()
+        stop(proc, timeout=15)
