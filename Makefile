@@ -2,7 +2,20 @@
 # Both build .venv with the pinned wheels, the csea_msgs interface package and this package.
 SHELL := /bin/bash
 PYTHON ?= python3
+# The ROS 2 distribution of the wheels: kilted (default) or jazzy (`make test DISTRO=jazzy`,
+# a venv of its own).  On a machine with ROS 2 installed use colcon instead (README).
+DISTRO ?= kilted
+ifeq ($(DISTRO),kilted)
 VENV := .venv
+REQUIREMENTS := requirements.txt
+BUILD_REQUIREMENTS := requirements-build.txt
+else ifeq ($(DISTRO),jazzy)
+VENV := .venv-jazzy
+REQUIREMENTS := requirements-jazzy.txt
+BUILD_REQUIREMENTS := requirements-build-jazzy.txt
+else
+$(error DISTRO must be kilted or jazzy, got '$(DISTRO)')
+endif
 PY := $(VENV)/bin/python
 # DDS stays on this machine; a user may override either variable.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
@@ -14,14 +27,14 @@ PYTEST_ARGS ?=
 .PHONY: all venv sim test lint bench clean
 all: test
 
-$(VENV)/.deps: requirements.txt
+$(VENV)/.deps: $(REQUIREMENTS) requirements-common.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip==24.3.1 setuptools==75.6.0 wheel==0.45.1
-	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet -r $(REQUIREMENTS)
 	touch $@
 
-$(VENV)/.msgs: $(VENV)/.deps requirements-build.txt $(shell find msg_defs/csea_msgs -type f 2>/dev/null) scripts/build_interfaces.sh
-	bash scripts/build_interfaces.sh $(VENV)
+$(VENV)/.msgs: $(VENV)/.deps $(BUILD_REQUIREMENTS) $(shell find msg_defs/csea_msgs -type f 2>/dev/null) scripts/build_interfaces.sh
+	bash scripts/build_interfaces.sh $(VENV) $(BUILD_REQUIREMENTS)
 	touch $@
 
 $(VENV)/.pkg: $(VENV)/.msgs setup.py setup.cfg package.xml $(shell find csea_ros config -type f -not -name '*.pyc' 2>/dev/null)
@@ -47,4 +60,4 @@ bench: venv
 	$(PY) benchmarks/run_all.py
 
 clean:
-	rm -rf $(VENV) build runs .pytest_cache
+	rm -rf .venv .venv-jazzy build runs .pytest_cache

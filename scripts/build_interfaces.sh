@@ -2,7 +2,8 @@
 # Build and install the csea_msgs interface package (msg_defs/csea_msgs) into a Python venv that
 # already holds the pinned ROS 2 Kilted runtime wheels (requirements.txt), without a ROS install.
 #
-#   usage: bash scripts/build_interfaces.sh <venv>
+#   usage: bash scripts/build_interfaces.sh <venv> [build-requirements file]
+#   (default requirements-build.txt, Kilted; Jazzy: requirements-build-jazzy.txt)
 #
 # Steps: check system tools -> pip install the pinned build wheels (requirements-build.txt) ->
 # repoint the wheels' exported CMake files from the wheel builder's /opt/python/... include paths to
@@ -15,7 +16,7 @@ set -euo pipefail
 die() { echo "build_interfaces: ERROR: $*" >&2; exit 1; }
 log() { echo "build_interfaces: $*"; }
 
-[[ $# -eq 1 ]] || die "usage: bash scripts/build_interfaces.sh <venv>"
+[[ $# -eq 1 || $# -eq 2 ]] || die "usage: bash scripts/build_interfaces.sh <venv> [build-requirements file]"
 [[ -d "$1" ]] || die "venv '$1' does not exist (create it first, e.g. make venv)"
 VENV="$(cd "$1" && pwd -P)"
 PY="$VENV/bin/python"
@@ -24,7 +25,7 @@ PY="$VENV/bin/python"
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 SRC="$REPO/msg_defs/csea_msgs"
 BUILD="$REPO/build/csea_msgs"
-REQ="$REPO/requirements-build.txt"
+REQ="$(realpath -m "${2:-$REPO/requirements-build.txt}")"
 [[ -f "$SRC/package.xml" && -f "$SRC/CMakeLists.txt" ]] || die "interface package not found at $SRC"
 [[ -f "$REQ" ]] || die "$REQ not found"
 
