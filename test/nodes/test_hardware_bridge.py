@@ -320,9 +320,9 @@ def test_a_freeze_of_the_bridge_itself_does_not_trip_the_command_watchdog() -> N
     """The whole bridge process is stopped (SIGSTOP) for twice the command watchdog: on waking
     it must not blame the controller for its own freeze (this VM freezes processes for up to
     300 ms; CI once latched a 302 ms "silence" this way).  The probe pauses from 50 ms before the
-    freeze to 100 ms after it, so no command can reach the bridge before its first ticks: in
-    the loop's running time the silence is 150 ms, half the watchdog; on the wall clock it is
-    750 ms.  The IMU and heartbeat limits are raised above the freeze because the simulated
+    freeze to 30 ms after it, so no command can reach the bridge before its first ticks: in the
+    loop's running time the silence is 80 ms, a quarter of the watchdog (the probe may itself
+    stall 200 ms more); on the wall clock it is 680 ms.  The IMU and heartbeat limits are raised above the freeze because the simulated
     Razor and drive freeze with the bridge (a real Razor's frames wait in the tty buffer).  The
     watchdog still latches when the commands really stop."""
     freeze_s = 2 * COMMAND_TIMEOUT_S
@@ -338,7 +338,7 @@ def test_a_freeze_of_the_bridge_itself_does_not_trip_the_command_watchdog() -> N
         os.killpg(proc.pid, signal.SIGSTOP)
         time.sleep(freeze_s)
         os.killpg(proc.pid, signal.SIGCONT)
-        time.sleep(0.1)  # running, still no command: 150 ms of the loop's time, 750 ms of wall
+        time.sleep(0.03)  # running, still no command: 80 ms of the loop's time, 680 ms of wall
         probe.sending = True
         st = wait_for(lambda: (s := probe.status('watchdog', time.monotonic() - 0.1))
                       is not None and float(dict((kv.key, kv.value) for kv in s.values)[

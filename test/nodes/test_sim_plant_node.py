@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from csea_ros.nodes.common import latest_only, reliable  # noqa: E402
 
-COMMAND_TIMEOUT_S = 0.1
+COMMAND_TIMEOUT_S = 0.3  # csea-run uses 0.1; longer here so the driver may itself stall 250 ms
 TORQUE_NM = 1.0
 
 
@@ -78,9 +78,9 @@ class Driver:
 
 
 def test_a_freeze_of_the_plant_itself_holds_the_command() -> None:
-    """The plant process is stopped (SIGSTOP) for 350 ms.  The driver pauses from 20 ms before
-    the freeze to 30 ms after it: 50 ms of the plant's running time without a command, half of
-    ``command_timeout_s``, but 400 ms of wall time.  Like a drive whose host froze, the plant
+    """The plant process is stopped (SIGSTOP) for 500 ms.  The driver pauses from 20 ms before
+    the freeze to 30 ms after it: 50 ms of the plant's running time without a command, a sixth
+    of ``command_timeout_s``, but 550 ms of wall time.  Like a drive whose host froze, the plant
     must go on applying the command (on the wall clock it would apply the safe state, zero
     torque, until the next command arrived).  A driver that really stops still gets the safe
     state within the timeout of running time."""
@@ -105,7 +105,7 @@ def test_a_freeze_of_the_plant_itself_holds_the_command() -> None:
         driver.sending = False
         time.sleep(0.02)
         os.killpg(proc.pid, signal.SIGSTOP)
-        time.sleep(0.35)
+        time.sleep(0.5)
         os.killpg(proc.pid, signal.SIGCONT)
         time.sleep(0.03)
         driver.sending = True
