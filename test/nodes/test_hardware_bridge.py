@@ -322,9 +322,10 @@ def test_a_freeze_of_the_bridge_itself_does_not_trip_the_command_watchdog() -> N
     300 ms; CI once latched a 302 ms "silence" this way).  The probe pauses from 50 ms before the
     freeze to 30 ms after it, so no command can reach the bridge before its first ticks: in the
     loop's running time the silence is 80 ms, a quarter of the watchdog (the probe may itself
-    stall 200 ms more); on the wall clock it is 680 ms.  The IMU and heartbeat limits are raised above the freeze because the simulated
-    Razor and drive freeze with the bridge (a real Razor's frames wait in the tty buffer).  The
-    watchdog still latches when the commands really stop."""
+    stall 200 ms more); on the wall clock it is 680 ms.  The IMU and heartbeat limits are raised
+    above the freeze because the simulated Razor and drive freeze with the bridge (a real
+    Razor's frames wait in the tty buffer).  The watchdog still latches when the commands really
+    stop."""
     freeze_s = 2 * COMMAND_TIMEOUT_S
     args = dict(BRIDGE_ARGS, **{'can.channel': f'bridge-freeze-{os.getpid()}',
                                 'watchdog.imu_stale_s': '2.0',
