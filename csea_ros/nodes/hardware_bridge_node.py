@@ -594,7 +594,8 @@ class HardwareBridgeNode(Node):
         self._cmd: ActuatorCommand | None = None
         # the command's age in the loop's running time (a stall of the bridge itself is not the
         # controller's silence: its commands are queued in DDS until the bridge wakes)
-        self._cmd_age = InputAge(self.period_s)
+        self._cmd_age = InputAge(self.period_s,
+                                 max_credit_s=float(self.values['watchdog.command_timeout_s']))
         self._estop = False
         self.faults: dict[str, str] = {}  # cause -> reason (latched)
         self._faults_changed = False

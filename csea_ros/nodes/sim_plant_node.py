@@ -245,7 +245,7 @@ class SimPlantNode(Node):
         self._cmd: ActuatorCommand | None = None
         # realtime: the command's age in the loop's running time (a freeze of this process is
         # the bench's host freezing: the drive holds its setpoint, the controller is not silent)
-        self._cmd_age = InputAge(self.period_s)
+        self._cmd_age = InputAge(self.period_s, max_credit_s=self.command_timeout_s)
         self._tick_wall: list[int] = []
         self._latency_ns: list[int] = []
         self._state_stamps: dict[int, int] = {}

@@ -48,14 +48,22 @@ class InputAge:
     loop runs.  The stall itself is the loop's own fault, counted by :func:`timing_stats` and,
     on the bench, caught by the drive's heartbeat consumer.
 
+    ``max_credit_s`` bounds what is taken off one input's age, so a watchdog of timeout T with
+    ``max_credit_s`` = T latches a silent producer within 2 T of wall time however the loop is
+    starved (a loop that is late by more than two periods on every tick would otherwise stretch
+    the watchdog without bound).
+
     Thread-safe (inputs arrive on the executor's thread, ticks on the loop's); seconds of one
     monotonic clock.
     """
 
-    def __init__(self, period_s: float, stall_after_periods: float = 2.0) -> None:
-        if not period_s > 0.0 or not stall_after_periods >= 1.0:
-            raise ValueError('InputAge: period_s must be > 0 and stall_after_periods >= 1')
+    def __init__(self, period_s: float, max_credit_s: float,
+                 stall_after_periods: float = 2.0) -> None:
+        if not period_s > 0.0 or not stall_after_periods >= 1.0 or not max_credit_s >= 0.0:
+            raise ValueError('InputAge: period_s must be > 0, max_credit_s >= 0 and '
+                             'stall_after_periods >= 1')
         self.period_s = float(period_s)
+        self.max_credit_s = float(max_credit_s)
         self.stall_after_s = float(stall_after_periods) * self.period_s
         self._lock = threading.Lock()
         self._arrival: float | None = None
@@ -82,4 +90,4 @@ class InputAge:
         with self._lock:
             if self._arrival is None:
                 return None
-            return max(0.0, now - self._arrival - self._credit_s)
+            return max(0.0, now - self._arrival - min(self._credit_s, self.max_credit_s))

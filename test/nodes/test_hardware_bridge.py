@@ -316,39 +316,54 @@ def test_sigint_disables_the_drive_in_order(bridge) -> None:
     assert 'NMT pre-operational sent' in out and 'controlword Shutdown 0x06: ok' in out
 
 
+def _freeze(proc: subprocess.Popen, probe: Probe, before_s: float, freeze_s: float,
+            after_s: float) -> None:
+    """Probe silent from ``before_s`` ahead of a SIGSTOP of the whole bridge process for
+    ``freeze_s`` to ``after_s`` after it: no command can reach the bridge before its first
+    ticks on waking."""
+    probe.sending = False
+    time.sleep(before_s)
+    os.killpg(proc.pid, signal.SIGSTOP)
+    time.sleep(freeze_s)
+    os.killpg(proc.pid, signal.SIGCONT)
+    time.sleep(after_s)
+    probe.sending = True
+
+
 def test_a_freeze_of_the_bridge_itself_does_not_trip_the_command_watchdog() -> None:
-    """The whole bridge process is stopped (SIGSTOP) for twice the command watchdog: on waking
-    it must not blame the controller for its own freeze (this VM freezes processes for up to
-    300 ms; CI once latched a 302 ms "silence" this way).  The probe pauses from 50 ms before the
-    freeze to 30 ms after it, so no command can reach the bridge before its first ticks: in the
-    loop's running time the silence is 80 ms, a quarter of the watchdog (the probe may itself
-    stall 200 ms more); on the wall clock it is 680 ms.  The IMU and heartbeat limits are raised
-    above the freeze because the simulated Razor and drive freeze with the bridge (a real
-    Razor's frames wait in the tty buffer).  The watchdog still latches when the commands really
-    stop."""
-    freeze_s = 2 * COMMAND_TIMEOUT_S
+    """On waking from a freeze of its own process the bridge must not blame the controller
+    (this VM freezes processes for up to 300 ms; CI once latched a 302 ms "silence" this way).
+
+    1. A 250 ms freeze inside 380 ms of probe silence: 130 ms of the loop's running time (the
+       probe may itself stall 170 ms more), 350 ms of wall time at the first tick, above the
+       300 ms watchdog: no latch.
+    2. The probe really goes silent: the watchdog latches after about its time.
+    3. A 700 ms freeze, longer than the watchdog: at most the watchdog time is credited (the
+       bridge was blind for longer than the watchdog allows), so it latches on waking.
+    The IMU and heartbeat limits are raised above the freezes because the simulated Razor and
+    drive freeze with the bridge (a real Razor's frames wait in the tty buffer)."""
     args = dict(BRIDGE_ARGS, **{'can.channel': f'bridge-freeze-{os.getpid()}',
                                 'watchdog.imu_stale_s': '2.0',
                                 'watchdog.heartbeat_timeout_s': '2.0',
                                 'can.max_missed_feedback': '1000'})
+
+    def stalled(s: DiagnosticStatus) -> float:
+        return float(dict((kv.key, kv.value) for kv in s.values)['loop_stalled_s'])
+
+    def safe_states(since: float) -> list[DiagnosticStatus]:
+        with probe.lock:
+            return [st for t, arr in probe.diag if t >= since for st in arr.status
+                    if st.name == 'hardware_bridge: safe state']
+
     with bridge_process(args) as (proc, probe):
         _running(probe, torque=1.0)
         t0 = time.monotonic()
-        probe.sending = False
-        time.sleep(0.05)  # the last commands delivered (a sixth of the watchdog)
-        os.killpg(proc.pid, signal.SIGSTOP)
-        time.sleep(freeze_s)
-        os.killpg(proc.pid, signal.SIGCONT)
-        time.sleep(0.03)  # running, still no command: 80 ms of the loop's time, 680 ms of wall
-        probe.sending = True
+        _freeze(proc, probe, 0.1, 0.25, 0.03)
         st = wait_for(lambda: (s := probe.status('watchdog', time.monotonic() - 0.1))
-                      is not None and float(dict((kv.key, kv.value) for kv in s.values)[
-                          'loop_stalled_s']) > 0.8 * freeze_s and s, 5.0,
+                      is not None and stalled(s) > 0.2 and s, 5.0,
                       'the freeze counted as a stall of the bridge loop')
         time.sleep(0.5)
-        with probe.lock:
-            seen = [st for t, arr in probe.diag if t >= t0 for st in arr.status
-                    if st.name == 'hardware_bridge: safe state']
+        seen = safe_states(t0)
         assert seen and all(x.level == DiagnosticStatus.OK for x in seen), \
             [x.message for x in seen if x.level != DiagnosticStatus.OK]
         assert st.level == DiagnosticStatus.OK
@@ -359,6 +374,13 @@ def test_a_freeze_of_the_bridge_itself_does_not_trip_the_command_watchdog() -> N
                       'the watchdog ERROR after the commands stopped')
         assert 'command_watchdog' in st.message
         assert time.monotonic() - t1 >= 0.9 * COMMAND_TIMEOUT_S
+        _running(probe, torque=1.0)  # commands back, fault reset
+        t2 = time.monotonic()
+        _freeze(proc, probe, 0.05, 0.7, 0.05)
+        st = wait_for(lambda: (s := probe.status('safe state', t2)) is not None
+                      and s.level == DiagnosticStatus.ERROR and s, 5.0,
+                      'the watchdog ERROR after a freeze longer than the watchdog')
+        assert 'command_watchdog' in st.message, st.message
 
 
 @pytest.mark.parametrize('override, message', [

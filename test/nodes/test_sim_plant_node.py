@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from csea_ros.nodes.common import latest_only, reliable  # noqa: E402
 
-COMMAND_TIMEOUT_S = 0.3  # csea-run uses 0.1; longer here so the driver may itself stall 250 ms
+COMMAND_TIMEOUT_S = 0.3  # csea-run uses 0.1; longer here so the driver may itself stall 170 ms
 TORQUE_NM = 1.0
 
 
@@ -78,12 +78,12 @@ class Driver:
 
 
 def test_a_freeze_of_the_plant_itself_holds_the_command() -> None:
-    """The plant process is stopped (SIGSTOP) for 500 ms.  The driver pauses from 20 ms before
-    the freeze to 30 ms after it: 50 ms of the plant's running time without a command, a sixth
-    of ``command_timeout_s``, but 550 ms of wall time.  Like a drive whose host froze, the plant
-    must go on applying the command (on the wall clock it would apply the safe state, zero
-    torque, until the next command arrived).  A driver that really stops still gets the safe
-    state within the timeout of running time."""
+    """The plant process is stopped (SIGSTOP) for 250 ms.  The driver pauses from 100 ms before
+    the freeze to 30 ms after it: 130 ms of the plant's running time without a command, below
+    ``command_timeout_s``, but 350 ms of wall time at the first tick, above it.  Like a drive
+    whose host froze, the plant must go on applying the command (on the wall clock it would
+    apply the safe state, zero torque, until the next command arrived).  A driver that really
+    stops still gets the safe state within the timeout of running time."""
     domain = domain_id()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     cmd = [sys.executable, '-m', 'csea_ros.nodes.sim_plant_node', '--ros-args', '--params-file',
@@ -103,9 +103,9 @@ def test_a_freeze_of_the_plant_itself_holds_the_command() -> None:
         time.sleep(0.3)
         t0 = time.monotonic()
         driver.sending = False
-        time.sleep(0.02)
+        time.sleep(0.1)
         os.killpg(proc.pid, signal.SIGSTOP)
-        time.sleep(0.5)
+        time.sleep(0.25)
         os.killpg(proc.pid, signal.SIGCONT)
         time.sleep(0.03)
         driver.sending = True

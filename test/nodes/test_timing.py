@@ -39,7 +39,7 @@ def _ticks(age: InputAge, start: float, stop: float, period: float) -> float:
 
 
 def test_input_age_grows_while_the_loop_runs_without_inputs() -> None:
-    age = InputAge(0.004)
+    age = InputAge(0.004, max_credit_s=1.0)
     assert age.age(0.0) is None  # not armed
     age.arrived(0.0)
     t = _ticks(age, 0.0, 0.5, 0.004)  # the producer is gone, the loop runs on time
@@ -48,7 +48,7 @@ def test_input_age_grows_while_the_loop_runs_without_inputs() -> None:
 
 
 def test_a_stall_of_the_loop_itself_is_not_the_producers_silence() -> None:
-    age = InputAge(0.004)
+    age = InputAge(0.004, max_credit_s=1.0)
     _ticks(age, 0.0, 0.1, 0.004)
     age.arrived(0.0995)  # the last command before the consumer froze
     age.loop_tick(0.1)
@@ -63,7 +63,7 @@ def test_a_stall_of_the_loop_itself_is_not_the_producers_silence() -> None:
 
 
 def test_only_loop_running_time_after_the_arrival_counts() -> None:
-    age = InputAge(0.004)
+    age = InputAge(0.004, max_credit_s=1.0)
     age.loop_tick(0.0)
     age.arrived(0.2)  # the callback ran while the loop thread was late (window 4-300 ms)
     age.loop_tick(0.3)
@@ -77,12 +77,34 @@ def test_only_loop_running_time_after_the_arrival_counts() -> None:
 
 
 def test_jitter_below_the_stall_threshold_is_wall_time() -> None:
-    age = InputAge(0.001, stall_after_periods=2.0)
+    age = InputAge(0.001, max_credit_s=1.0, stall_after_periods=2.0)
     age.loop_tick(0.0)
     age.arrived(0.0)
     age.loop_tick(0.0019)  # 1.9 periods: late, not a stall
     assert age.age(0.0019) == pytest.approx(0.0019)
     with pytest.raises(ValueError):
-        InputAge(0.0)
+        InputAge(0.0, max_credit_s=1.0)
     with pytest.raises(ValueError):
-        InputAge(0.001, stall_after_periods=0.5)
+        InputAge(0.001, max_credit_s=1.0, stall_after_periods=0.5)
+    with pytest.raises(ValueError):
+        InputAge(0.001, max_credit_s=float('nan'))
+
+
+def test_a_chronically_late_loop_cannot_stretch_the_watchdog_past_the_credit_cap() -> None:
+    # 4 ms period, every tick 10 ms late-ish (2.5 periods: a "stall" each time), producer gone
+    timeout = 0.3
+    capped, uncapped = InputAge(0.004, max_credit_s=timeout), InputAge(0.004, max_credit_s=1e9)
+    for a in (capped, uncapped):
+        a.arrived(0.0)
+    t, trip = 0.0, {}
+    while t < 2.0:
+        for name, a in (('capped', capped), ('uncapped', uncapped)):
+            a.loop_tick(t)
+            age = a.age(t)
+            assert age is not None and age >= t - timeout - 1e-9 or name == 'uncapped'
+            if age > timeout and name not in trip:
+                trip[name] = t
+        t += 0.010
+    # running time grows 4 ms per 10 ms tick: uncapped 0.75 s, capped within 2 T of wall time
+    assert trip['uncapped'] == pytest.approx(0.76, abs=0.011)
+    assert trip['capped'] <= 2 * timeout + 0.010 + 1e-9
