@@ -153,16 +153,15 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
         ready = {'reference': ['pub:reference:2'],
                  'impedance_controller': ['pub:actuator_command:1', 'sub:reference:1'],
                  'gait_phase': ['pub:gait_phase:1']}
-    # one below the loop: the controller preempts the reference, never the other way round
-    own = {'reference': {'realtime_priority': 0 if lockstep or realtime_priority <= 1
-                         else realtime_priority - 1}}
     doc = {'/**': {'ros__parameters': nest(shared)},
            '/impedance_controller': {'ros__parameters': {'ready_when': ready.pop(
                'impedance_controller'), **controller}},
-           **{f'/{name}': {'ros__parameters': {'ready_when': cond, **no_clock,
-                                               **own.get(name, {})}}
+           **{f'/{name}': {'ros__parameters': {'ready_when': cond, **no_clock}}
               for name, cond in ready.items()},
            '/recorder': {'ros__parameters': recorder}}
+    # one below the loop: the controller preempts the reference, never the other way round
+    doc['/reference']['ros__parameters']['realtime_priority'] = (
+        0 if lockstep or realtime_priority <= 1 else realtime_priority - 1)
     if scenario.plant == 'bridge':
         from ..nodes.hardware_bridge_node import runner_parameters
         doc['/hardware_bridge'] = {'ros__parameters': nest(runner_parameters(

@@ -15,7 +15,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -26,10 +25,9 @@ from helpers_nodes import REPO, domain_id, node_env, stop
 pytestmark = [pytest.mark.ros]
 
 rclpy = pytest.importorskip('rclpy')
-from csea_msgs.msg import ActuatorCommand  # noqa: E402
 from csea_msgs.srv import ResetFault  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from helpers_command_source import CommandSource  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Bool  # noqa: E402
 
@@ -66,51 +64,22 @@ def wait_for(cond: Callable[[], Any], timeout: float, what: str) -> Any:
     raise AssertionError(f'timeout ({timeout} s) waiting for {what}')
 
 
-class Probe:
+class Probe(CommandSource):
     """Test-side node: publishes commands at ~200 Hz while ``sending``, records the outputs."""
 
     def __init__(self, domain: int) -> None:
-        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain)
-        self.node = rclpy.create_node('bridge_probe', context=self.ctx)
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-        self.lock = threading.Lock()
+        super().__init__(domain, 'bridge_probe')
         self.js: list[JointState] = []
         self.imu: list[Imu] = []
         self.diag: list[tuple[float, DiagnosticArray]] = []
-        self.torque = 0.0
-        self.brake = False
-        self.sending = False
         self.node.create_subscription(JointState, 'joint_states', self._on_js, reliable(100))
         self.node.create_subscription(Imu, 'imu', self._on_imu, reliable(100))
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag,
                                       reliable(10))
-        self.pub = self.node.create_publisher(ActuatorCommand, 'actuator_command', reliable(100))
         self.pub_estop = self.node.create_publisher(Bool, 'estop', reliable(10))
         self.reset = self.node.create_client(ResetFault, '/hardware_bridge/reset_fault')
         self.inject_client = self.node.create_client(ResetFault, '/hardware_bridge/sim/inject')
-        self._run = True
-        self.spinner = threading.Thread(target=self._spin, daemon=True)
-        self.spinner.start()
-        self.sender = threading.Thread(target=self._send, daemon=True)
-        self.sender.start()
-
-    def _spin(self) -> None:
-        while self._run:
-            self.ex.spin_once(timeout_sec=0.02)
-
-    def _send(self) -> None:
-        while self._run:
-            if self.sending:
-                msg = ActuatorCommand()
-                msg.header.stamp = self.node.get_clock().now().to_msg()
-                msg.motor_torque = self.torque
-                msg.brake_engage = self.brake
-                msg.mode = ActuatorCommand.MODE_IMPEDANCE
-                self.pub.publish(msg)
-            time.sleep(0.005)
+        self.start()
 
     def _on_js(self, msg: JointState) -> None:
         with self.lock:
@@ -148,14 +117,6 @@ class Probe:
         fut = client.call_async(req)
         wait_for(fut.done, timeout, f'service answer to {text!r}')
         return fut.result()
-
-    def close(self) -> None:
-        self._run = False
-        self.sender.join(2)
-        self.spinner.join(2)
-        self.ex.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.ctx)
 
 
 @contextlib.contextmanager

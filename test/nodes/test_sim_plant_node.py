@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -16,49 +15,24 @@ from helpers_nodes import REPO, domain_id, node_env, stop
 pytestmark = [pytest.mark.ros]
 
 rclpy = pytest.importorskip('rclpy')
-from csea_msgs.msg import ActuatorCommand  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from helpers_command_source import CommandSource  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from csea_ros.nodes.common import latest_only, reliable  # noqa: E402
+from csea_ros.nodes.common import latest_only  # noqa: E402
 
 COMMAND_TIMEOUT_S = 0.3  # csea-run uses 0.1; longer here so the driver may itself stall 170 ms
 TORQUE_NM = 1.0
 
 
-class Driver:
+class Driver(CommandSource):
     """Commands TORQUE_NM at ~200 Hz while ``sending``; keeps (receipt time, applied torque)."""
 
     def __init__(self, domain: int) -> None:
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain)
-        self.node = rclpy.create_node('plant_driver', context=self.ctx)
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-        self.lock = threading.Lock()
+        super().__init__(domain, 'plant_driver')
+        self.torque, self.sending = TORQUE_NM, True
         self.applied: list[tuple[float, float]] = []
-        self.sending = True
-        self.pub = self.node.create_publisher(ActuatorCommand, 'actuator_command', reliable(100))
         self.node.create_subscription(JointState, 'joint_states', self._on_js, latest_only())
-        self._run = True
-        self.threads = [threading.Thread(target=self._spin, daemon=True),
-                        threading.Thread(target=self._send, daemon=True)]
-        for t in self.threads:
-            t.start()
-
-    def _spin(self) -> None:
-        while self._run:
-            self.ex.spin_once(timeout_sec=0.02)
-
-    def _send(self) -> None:
-        while self._run:
-            if self.sending:
-                msg = ActuatorCommand()
-                msg.header.stamp = self.node.get_clock().now().to_msg()
-                msg.motor_torque = TORQUE_NM
-                msg.mode = ActuatorCommand.MODE_IMPEDANCE
-                self.pub.publish(msg)
-            time.sleep(0.005)
+        self.start()
 
     def _on_js(self, msg: JointState) -> None:
         with self.lock:
@@ -67,14 +41,6 @@ class Driver:
     def since(self, t0: float) -> list[float]:
         with self.lock:
             return [a for t, a in self.applied if t >= t0]
-
-    def close(self) -> None:
-        self._run = False
-        for t in self.threads:
-            t.join(2)
-        self.ex.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.ctx)
 
 
 def test_a_freeze_of_the_plant_itself_holds_the_command() -> None:
