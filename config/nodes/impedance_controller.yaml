@@ -32,6 +32,10 @@
         fixture_stiffness_nm_per_rad: 0.0
         fixture_damping_nm_s_per_rad: 0.0
         fixture_release_s: 0.0
+        knee_min_rad: -0.17453292519943295
+        knee_max_rad: 2.0943951023931953
+        stop_stiffness_nm_per_rad: 5000.0
+        stop_damping_nm_s_per_rad: 50.0
       motor:
         torque_constant_nm_per_a: 0.0369
         terminal_resistance_ohm: 0.608
@@ -62,13 +66,19 @@
         spring_torque_filter_cutoff_rad_per_s: 0.0
         parameter_error_factor: 1.0
         max_state_age_s: 0.005
-        max_reference_age_s: 0.02
         fsm:
           trigger: reference
           stance_end_fraction: 0.5
           swing_extension_fraction: 0.75
           rise_velocity_rad_per_s: 0.25
           min_stance_fraction: 0.4
+        command_horizon_s: 0.5
+        reference_horizon_s: 1.0
+        reference_knot_spacing_s: 0.01
+        fallback_ramp_s: 0.1
+        recovery_ramp_s: 0.05
+        brake_engage_tolerance_rad: 0.035
+        brake_engage_max_speed_rad_per_s: 0.5
       sensors:
         encoder_counts_per_output_rev: 0.0
         imu_rate_hz: 0.0

@@ -20,6 +20,12 @@ load:
   inertia_kg_m2: 0.4943            # I_p, section 7.3 (CSEA mounting)
   mass_moment_kg_m: 1.2806         # m_p l_p,cg, Eq 7.1
   damping_nm_s_per_rad: 0.0073     # d_p, section 7.3
+  # End stops of the pendulum: +-90 deg, an assumption (the thesis gives none); the bench
+  # experiments stay within +-30 deg (section 7.1), a hand deflection within about 20 deg.
+  knee_min_rad: -1.5707963267948966
+  knee_max_rad: 1.5707963267948966
+  stop_stiffness_nm_per_rad: 5000.0    # assumption: a rubber buffer on a steel stop
+  stop_damping_nm_s_per_rad: 50.0      # about half the critical damping of the pendulum on it
 motor:                             # Table 4.6
   torque_constant_nm_per_a: 0.0369
   terminal_resistance_ohm: 0.608

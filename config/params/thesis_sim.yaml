@@ -12,6 +12,11 @@ actuator:
     release_time_constant_s: 0.0   # Eq 5.1 releases instantly
 load:
   kind: gait                       # Eq 6.2: massless leg imposing the gait torque
+  # Knee end stops: -10 to 120 deg, an assumption (the thesis gives no range): outside the
+  # gait's 4-62 deg, inside the human knee's passive range (about 0-140 deg).
+  knee_min_rad: -0.17453292519943295
+  knee_max_rad: 2.0943951023931953
+  stop_stiffness_nm_per_rad: 5000.0
 motor:                             # Table 4.6 (EC45 flat 70 W)
   torque_constant_nm_per_a: 0.0369
   terminal_resistance_ohm: 0.608

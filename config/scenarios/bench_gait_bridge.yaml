@@ -23,4 +23,4 @@ overrides:
   # Real time on a shared machine: stalls of tens of ms happen, so the controller's age
   # limits are 50 ms; the bridge's own watchdogs (command 0.3 s, IMU 0.3 s) still bound a
   # dead graph.
-  controller: {rate_hz: 250.0, max_state_age_s: 0.05, max_reference_age_s: 0.05}
+  controller: {rate_hz: 250.0, max_state_age_s: 0.05}

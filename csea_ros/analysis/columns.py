@@ -19,6 +19,18 @@ END_HOLD_PERIODS, END_HOLD_S = 10, 0.25  # real-time analysis, see hold_on_grid
 RECORD_TOPICS = {name: TOPIC_TYPES[name] for name in RUN_TOPICS}
 
 
+def _set_reference_row(cols: dict[str, np.ndarray], row_cycle_period: np.ndarray, i: int,
+                       rp: Any) -> None:
+    row_cycle_period[i] = rp.cycle_period_s
+    cols['knee_angle_d'][i], cols['knee_velocity_d'][i] = rp.knee[0], rp.knee[1]
+    (cols['actuator_angle_d'][i], cols['actuator_velocity_d'][i],
+     cols['actuator_acceleration_d'][i]) = rp.actuator
+    cols['torque_ext_d'][i] = rp.torque[0]
+    cols['progress'][i] = rp.progress
+    cols['cycle_index'][i] = (np.floor(cols['t_s'][i] / rp.cycle_period_s)
+                              if math.isfinite(rp.cycle_period_s) else 0.0)
+
+
 def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
     """Columns of :data:`LOG_COLUMNS` from a recorded run, one row per control step.
 
@@ -104,8 +116,20 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
     order = np.argsort(ref_st, kind='stable')
     sorted_st = ref_st[order]
     from ..model.control import ReferencePoint
+    # real time with the trajectory recorded: the reference the controller held at each row
+    # (exact, also for rows it answered with a fault and so without a reference sample)
+    held = None
+    if realtime and 'reference_trajectory' in {t.lstrip('/') for t in run.topics}:
+        from .realtime import reference_at
+        held = reference_at(run, np.array(rows, dtype=np.int64))
     for i, r in enumerate(rows):
         j = int(np.searchsorted(sorted_st, r, side='right')) - 1
+        if held is not None:
+            rp = held[i]
+            if rp is None:
+                continue
+            _set_reference_row(cols, row_cycle_period, i, rp)
+            continue
         if j < 0:
             continue
         m = int(order[j])
@@ -118,14 +142,7 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
                              ref['actuator_acceleration'][m]),
                             ref['progress'][m], per if per > 0 else math.inf)
         rp = advance_reference(rp, (r - int(sorted_st[j])) * 1e-9)
-        row_cycle_period[i] = rp.cycle_period_s
-        cols['knee_angle_d'][i], cols['knee_velocity_d'][i] = rp.knee[0], rp.knee[1]
-        (cols['actuator_angle_d'][i], cols['actuator_velocity_d'][i],
-         cols['actuator_acceleration_d'][i]) = rp.actuator
-        cols['torque_ext_d'][i] = rp.torque[0]
-        cols['progress'][i] = rp.progress
-        cols['cycle_index'][i] = (np.floor(cols['t_s'][i] / rp.cycle_period_s)
-                                  if math.isfinite(rp.cycle_period_s) else 0.0)
+        _set_reference_row(cols, row_cycle_period, i, rp)
     # ground truth (the plant's true state)
     if 'sim/ground_truth' in [t.lstrip('/') for t in run.topics] or \
             '/sim/ground_truth' in run.topics:

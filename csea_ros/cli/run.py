@@ -99,10 +99,9 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     controller; in lockstep also to the recorder (the plant waits for the recorder's progress,
     and with the loop at FIFO alone the recorder's DDS threads starved: sustained real-time
     factor 0.59 against 1.0 with the recorder at the same priority, measured); in real time
-    one below it to the reference (the controller commands zero torque on a reference older than
-    max_reference_age_s: beside a busy core the reference, at normal priority, went silent for
-    100 ms while plant and controller ran, measured).  gait_phase keeps normal priority and
-    takes the CPU the loop leaves."""
+    one below it to the reference (its segments reach ``reference_horizon_s`` ahead, so a
+    starved reference costs nothing until then; the priority keeps it well inside that).
+    gait_phase keeps normal priority and takes the CPU the loop leaves."""
     from ..nodes.common import LOCKSTEP_DEPTH, nest, scenario_to_values
     lockstep = mode == 'lockstep'
     shared = scenario_to_values(scenario)
@@ -118,17 +117,17 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     if lockstep:
         wait_for.append('pub:/clock:2')  # reference + recorder (plus the TimeSources)
     ready = {
-        'reference': ['pub:reference:2', 'sub:/clock:1' if lockstep else 'sub:joint_states:1'],
+        'reference': ['pub:reference_trajectory:2',
+                      'sub:/clock:1' if lockstep else 'sub:joint_states:1'],
         'impedance_controller': ['pub:actuator_command:2', 'pub:controller_state:1',
-                                 'sub:joint_states:1', 'sub:reference:1',
-                                 'sub:ground_contact:1'],
+                                 'pub:reference:1', 'sub:joint_states:1',
+                                 'sub:reference_trajectory:1', 'sub:ground_contact:1'],
         'gait_phase': ['pub:gait_phase:1', 'sub:joint_states:1', 'sub:ground_contact:1'],
     }
-    # real time: the plant holds the last command through a stall of up to 0.1 s before the
-    # safe state (zero torque, brake released: in stance the load would fold the knee); this
-    # VM shows 80-170 ms stalls even when idle (the bridge's command watchdog is 0.3 s)
+    # real time: the plant evaluates the command's law until its horizon, then goes passive
+    # (csea_ros.model.device_law); this VM shows 80-170 ms stalls even when idle
     plant = {'clock_mode': mode, 'use_sim_time': False, 'wait_for': wait_for,
-             'command_timeout_s': 0.1, 'realtime_priority': realtime_priority,
+             'realtime_priority': realtime_priority,
              'stats_path': str(stats_path or '')}
     meta = {'scenario': scenario.name, 'seed': scenario.seed, 'mode': mode,
             'duration_s': scenario.run_duration_s, 'document': scenario.document}
@@ -150,8 +149,9 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     if scenario.plant == 'bridge':
         # The bridge has no start handshake: the runner starts it last, once the other nodes
         # are up; their ready markers then only involve each other and the recorder.
-        ready = {'reference': ['pub:reference:2'],
-                 'impedance_controller': ['pub:actuator_command:1', 'sub:reference:1'],
+        ready = {'reference': ['pub:reference_trajectory:2'],
+                 'impedance_controller': ['pub:actuator_command:1',
+                                          'sub:reference_trajectory:1'],
                  'gait_phase': ['pub:gait_phase:1']}
     doc = {'/**': {'ros__parameters': nest(shared)},
            '/impedance_controller': {'ros__parameters': {'ready_when': ready.pop(
@@ -190,6 +190,53 @@ class Child:
         except OSError:
             return ''
         return '\n'.join(text.strip().splitlines()[-lines:])
+
+
+@dataclass(frozen=True)
+class PauseSchedule:
+    """Fault injection: stop one node's process (SIGSTOP of its process group) for ``pause_s``,
+    ``count`` times, ``every_s`` apart, the first ``start_s`` after the plant starts its loop,
+    as the operating system does to any process of a machine without PREEMPT_RT."""
+
+    node: str
+    pause_s: float
+    count: int = 1
+    every_s: float = 1.37
+    start_s: float = 1.0
+
+    @staticmethod
+    def parse(text: str) -> PauseSchedule:
+        """NODE:PAUSE_S[:COUNT[:EVERY_S[:START_S]]], e.g. ``impedance_controller:0.2:6``."""
+        parts = text.split(':')
+        if not 2 <= len(parts) <= 5:
+            raise ValueError(f'--pause {text!r}: expected NODE:PAUSE_S[:COUNT[:EVERY_S[:START_S]]]')
+        try:
+            nums = [float(x) for x in parts[1:]]
+        except ValueError:
+            raise ValueError(f'--pause {text!r}: PAUSE_S, COUNT, EVERY_S, START_S are numbers') \
+                from None
+        sched = PauseSchedule(parts[0], nums[0], *(
+            [int(nums[1])] if len(nums) > 1 else []), *nums[2:])
+        if not (0 < sched.pause_s <= 10 and 1 <= sched.count <= 1000
+                and sched.every_s > sched.pause_s and sched.start_s >= 0):
+            raise ValueError(f'--pause {text!r}: need 0 < PAUSE_S <= 10, 1 <= COUNT <= 1000, '
+                             f'EVERY_S > PAUSE_S, START_S >= 0')
+        return sched
+
+    def due(self, since_start_s: float, done: int) -> bool:
+        return done < self.count and since_start_s >= self.start_s + done * self.every_s
+
+
+def pause_child(child: Child, pause_s: float) -> tuple[float, float]:
+    """SIGSTOP the child's process group for ``pause_s``; (start, measured length) in
+    monotonic seconds."""
+    t0 = time.monotonic()
+    os.killpg(child.proc.pid, signal.SIGSTOP)
+    try:
+        time.sleep(pause_s)
+    finally:
+        os.killpg(child.proc.pid, signal.SIGCONT)
+    return t0, time.monotonic() - t0
 
 
 def start_child(name: str, module: str, params_file: Path, log_dir: Path,
@@ -264,8 +311,11 @@ def wait_log(child: Child, text: str, deadline: float, children: list[Child]) ->
 def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
               extra_topics: list[str] | None = None, timeout_s: float | None = None,
               env: dict[str, str] | None = None, quiet: bool = False,
-              realtime_priority: int = DEFAULT_RT_PRIORITY) -> dict[str, Any]:
-    """Run the graph; returns paths and timing.  Children are always stopped."""
+              realtime_priority: int = DEFAULT_RT_PRIORITY,
+              pauses: list[PauseSchedule] | None = None) -> dict[str, Any]:
+    """Run the graph; returns paths and timing.  Children are always stopped.  ``pauses``
+    stop nodes for a while during the run (fault injection; the measured pauses are in the
+    result's ``pauses``)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     mcap = out_dir / 'run.mcap'
     if scenario.plant == 'bridge':
@@ -298,6 +348,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         return REALTIME_NICE if mode != 'lockstep' and name in ('gait_phase', 'recorder') else 0
     plant_name = 'hardware_bridge' if bridge else 'sim_plant'
     children: list[Child] = []
+    injected: list[dict[str, Any]] = []
     t0 = time.monotonic()
     try:
         if bridge:
@@ -332,7 +383,26 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             children.append(recorder)
         deadline = t0 + timeout_s
         cpu: dict[str, tuple[float, float]] = {}
+        by_name = {c.name: c for c in children}
+        pauses = list(pauses or [])
+        for p in pauses:
+            if p.node not in by_name:
+                raise RunError(f'--pause: no node {p.node!r} in this graph (one of '
+                               f'{", ".join(sorted(by_name))})', EXIT_INPUT)
+        done = [0] * len(pauses)
+        loop_start: float | None = None
         while plant.proc.poll() is None:
+            if pauses and loop_start is None and any(
+                    t in plant.tail(40) for t in ('starting', 'loop started')):
+                loop_start = time.monotonic()
+            if loop_start is not None:
+                for i, p in enumerate(pauses):
+                    if p.due(time.monotonic() - loop_start, done[i]):
+                        t_p, length = pause_child(by_name[p.node], p.pause_s)
+                        injected.append({'node': p.node, 'start_s': t_p - loop_start,
+                                         'start_unix_ns': time.time_ns() - int(length * 1e9),
+                                         'pause_s': length})
+                        done[i] += 1
             sample_cpu(children, cpu)
             for c in children[1:]:
                 if c.proc.poll() is not None:
@@ -359,7 +429,8 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                               'real_time_factor': duration / wall if wall > 0 else math.inf,
                               'cpu': {n: {'cpu_s': c, 'alive_s': a,
                                           'cpu_percent': 100.0 * c / a if a > 0 else None}
-                                      for n, (c, a) in cpu.items()}}
+                                      for n, (c, a) in cpu.items()},
+                              'pauses': injected}
     if stats is not None and stats.is_file():
         result['plant_timing'] = json.loads(stats.read_text())
     return result
@@ -393,8 +464,17 @@ def main(argv: list[str] | None = None) -> int:
                     'recorder), 1..98; 0 = normal '
                     f'scheduling (default {DEFAULT_RT_PRIORITY}; without CAP_SYS_NICE the nodes '
                     'warn and run normally)')
+    ap.add_argument('--pause', action='append', default=[], metavar='NODE:S[:N[:EVERY[:START]]]',
+                    help='fault injection: stop NODE (SIGSTOP) for S seconds, N times (1), '
+                    'EVERY seconds apart (1.37), the first START seconds after the loop starts '
+                    '(1.0); may be repeated')
     ap.add_argument('--no-plot', action='store_true')
     args = ap.parse_args(argv)
+    try:
+        pauses = [PauseSchedule.parse(p) for p in args.pause]
+    except ValueError as exc:
+        print(f'csea-run: {exc}', file=sys.stderr)
+        return EXIT_INPUT
     scenario = scenario_from_args('csea-run', args)
     if isinstance(scenario, int):
         return scenario
@@ -404,7 +484,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'csea-run: plant {scenario.plant}: real time (the bridge has no sim time)')
     try:
         result = run_graph(scenario, out, mode, args.record, args.timeout,
-                           realtime_priority=args.rt_priority)
+                           realtime_priority=args.rt_priority, pauses=pauses)
         summary, log, run = analyse(result['mcap'], scenario)
     except RunError as exc:
         print(f'csea-run: {exc}\n  logs: {out}', file=sys.stderr)
@@ -413,9 +493,31 @@ def main(argv: list[str] | None = None) -> int:
     summary['real_time_factor'] = result['real_time_factor']
     summary['graph'] = {'mode': mode, 'plant': scenario.plant, 'message_counts': run.message_counts,
                         'complete': run.complete,
-                        'plant_timing': result.get('plant_timing'), 'cpu': result.get('cpu')}
+                        'plant_timing': result.get('plant_timing'), 'cpu': result.get('cpu'),
+                        'pauses': result.get('pauses')}
+    if mode == 'realtime' and scenario.plant == 'sim_plant' and 'reference_trajectory' in \
+            {t.lstrip('/') for t in run.topics}:
+        # every plant sample against the recorded reference: a controller stall shows here
+        from ..analysis.realtime import plant_time_figures
+        period = scenario.build_reference(None).trajectory.period_s()
+        # the first cycle left out, as the summary leaves it out (the start-up transient)
+        rt = plant_time_figures(run, result.get('pauses'),
+                                settle_s=period if math.isfinite(period) else 0.2)
+        summary['plant_time'] = rt
+        limit = math.degrees(scenario.stability_limit_rad)
+        if rt['knee_error_max_deg'] is None or rt['knee_error_max_deg'] >= limit or \
+                rt['actuator_error_max_deg'] >= limit:
+            summary['stable'] = False
     from .sim import format_summary, write_plot
     print(format_summary(summary))
+    if 'plant_time' in summary:
+        rt = summary['plant_time']
+        print(f'  every plant sample: knee error max {rt["knee_error_max_deg"]:.3f} deg, '
+              f'knee {rt["knee_angle_range_deg"][0]:.1f}..{rt["knee_angle_range_deg"][1]:.1f} '
+              f'deg, torque step max {rt["torque_step_max_outside_brake_switch_nm"]:.2f} N m '
+              f'({rt["torque_step_max_nm"]:.2f} at brake switches), brake engaged '
+              f'{rt["brake_engagements"]} times (actuator error then at most '
+              f'{rt["brake_engage_actuator_error_max_deg"] or 0.0:.2f} deg)')
     print(f'  graph ({mode}, {scenario.plant}): wall time {result["wall_time_s"]:.2f} s, '
           f'real-time factor {result["real_time_factor"]:.2f}')
     paths = [out / 'summary.json'] + ([args.json] if args.json else [])

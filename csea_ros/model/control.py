@@ -16,13 +16,21 @@ multiplies every parameter of the control law (I_a, k_s, I_a,d, k_d, d_d).
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import numpy as np
-
+from .device_law import DeviceLaw, evaluate_law, law_setpoint
+from .filters import LowPass
+from .friction import friction_magnitude, friction_torque
 from .fsm import BrakeStateMachine, FsmState
-from .params import FrictionParams, StateGains, SystemParams
+from .params import StateGains, SystemParams
+
+if TYPE_CHECKING:
+    from .trajectory import GridSamples
+
+__all__ = ['LowPass', 'friction_magnitude', 'friction_torque']  # re-exported: one home each
 
 # -- the equations, one implementation each -----------------------------------------------------
 
@@ -34,22 +42,6 @@ def total_stiffness(series_nm_per_rad: float, desired_nm_per_rad: float) -> floa
 def critical_damping(inertia_kg_m2: float, stiffness_nm_per_rad: float) -> float:
     """d_d,cr = 2 sqrt(I_a,d k_d) (Eq 6.32)."""
     return 2.0 * math.sqrt(inertia_kg_m2 * stiffness_nm_per_rad)
-
-
-def friction_torque(velocity_rad_per_s: np.ndarray | float, fr: FrictionParams) -> np.ndarray:
-    """tau_fr,m = [a0 + a1 exp(-b1 |v|) + a2 (1 - exp(-b2 |v|))] sgn(v) (Eq 7.3)."""
-    v = np.asarray(velocity_rad_per_s, dtype=float)
-    av = np.abs(v)
-    mag = (fr.coulomb_nm + fr.breakaway_nm * np.exp(-fr.breakaway_decay_s_per_rad * av)
-           + fr.viscous_nm * (1.0 - np.exp(-fr.viscous_rate_s_per_rad * av)))
-    return mag * np.sign(v)
-
-
-def friction_magnitude(speed_rad_per_s: float, fr: FrictionParams) -> float:
-    """|tau_fr,m| of Eq 7.3 at speed |v| (scalar fast path for the plant's inner loop)."""
-    return (fr.coulomb_nm + fr.breakaway_nm * math.exp(-fr.breakaway_decay_s_per_rad
-                                                       * speed_rad_per_s)
-            + fr.viscous_nm * (1.0 - math.exp(-fr.viscous_rate_s_per_rad * speed_rad_per_s)))
 
 
 def tracking_input(inertia_d: float, stiffness_s: float, stiffness_d: float, damping_d: float,
@@ -106,31 +98,6 @@ def resolve_gains(gains: StateGains, actuator_inertia: float, factor: float = 1.
     return ResolvedGains(inertia_d, k_d, d_d)
 
 
-class LowPass:
-    """First-order low-pass, exact for a piecewise-constant input: y += (1 - e^{-w T})(x - y).
-
-    A cutoff of 0 disables the filter (output = input).
-    """
-
-    __slots__ = ('alpha', 'y', 'initialised')
-
-    def __init__(self, cutoff_rad_per_s: float, period_s: float) -> None:
-        self.alpha = 1.0 if cutoff_rad_per_s <= 0 else 1.0 - math.exp(-cutoff_rad_per_s * period_s)
-        self.y = 0.0
-        self.initialised = False
-
-    def reset(self, value: float) -> None:
-        self.y = value
-        self.initialised = True
-
-    def __call__(self, x: float) -> float:
-        if not self.initialised:
-            self.reset(x)
-            return x
-        self.y += self.alpha * (x - self.y)
-        return self.y
-
-
 # -- the controller -----------------------------------------------------------------------------
 
 @dataclass
@@ -169,10 +136,21 @@ class ControlOutput:
     knee_error: float
     storage_function: float
     saturated: bool
+    law: DeviceLaw | None = None  # what the command carries to the device
+
+
+# A gap between two control steps longer than this is a stall of the controller: its FSM is
+# re-synchronised from the last plan (:meth:`ImpedanceController.resync`).  Shorter gaps (a few
+# missed samples of a best-effort input) keep the FSM's own, measured, transitions.
+RESYNC_GAP_S = 0.05
 
 
 class ImpedanceController:
-    """One control period: FSM + Eq 6.19 + Eq 6.3 + Eq 7.3 + limit (no I/O, no clock)."""
+    """One control period: FSM + Eq 6.19 + Eq 6.3 + Eq 7.3 + limit (no I/O, no clock).
+
+    :meth:`step` returns the torque of this period (for the controller's own state and logs)
+    and the law over the horizon (:class:`~csea_ros.model.device_law.DeviceLaw`) that the device
+    evaluates; at age 0 both give the same torque, by the same function."""
 
     def __init__(self, params: SystemParams) -> None:
         c = params.controller
@@ -190,7 +168,23 @@ class ImpedanceController:
             FsmState.SWING_EXTENSION: resolve_gains(c.swing_extension,
                                                     params.actuator.inertia_kg_m2, f),
         }
+        # The law's tables by FSM state 0..3; states 0 and 1 use the swing-flexion gains: the
+        # device holds a stance setpoint with them where the brake may not lock.
+        plan = [self.gains[FsmState.SWING_FLEXION]] * 2 + [self.gains[FsmState.SWING_FLEXION],
+                                                          self.gains[FsmState.SWING_EXTENSION]]
+        ratios = [self.inertia / g.inertia_d_kg_m2 for g in plan]
+        self.plan_gains = plan
+        pairs = list(zip(ratios, plan, strict=True))
+        self.law_stiffness = tuple(r * g.stiffness_d_nm_per_rad for r, g in pairs)
+        self.law_damping = tuple(r * g.damping_d_nm_s_per_rad for r, g in pairs)
+        self.law_spring_gain = tuple(1.0 - r for r in ratios)
+        self.law_ratio = tuple(ratios)
         self.fsm = BrakeStateMachine(c.fsm)
+        self._ahead_key: tuple | None = None
+        self._ahead: tuple = ([], [], [], [])
+        # the FSM as the last plan predicted it per knot: (t, state, stance start, contact)
+        self._trace: list[tuple[float, FsmState, float, bool]] = []
+        self._last_step_s: float | None = None
         self.velocity_filter = LowPass(c.velocity_filter_cutoff_rad_per_s, c.period_s)
         self.spring_filter = LowPass(c.spring_torque_filter_cutoff_rad_per_s, c.period_s)
 
@@ -199,8 +193,85 @@ class ImpedanceController:
         self.velocity_filter.initialised = False
         self.spring_filter.initialised = False
 
-    def step(self, t_s: float, meas: Measurement, ref: ReferencePoint,
-             ground_contact: bool) -> ControlOutput:
+    def feedforward(self, state: int, ref: ReferencePoint) -> float:
+        """tau_ff of a knot: r (I_a,d th_a,d'' + k_s (th_a,d - th_ext,d)) + tau_fr(th_a,d')."""
+        g = self.plan_gains[state]
+        ff = self.law_ratio[state] * (g.inertia_d_kg_m2 * ref.actuator[2]
+                                      + self.stiffness * (ref.actuator[0] - ref.knee[0]))
+        if self.friction is not None and self.friction_uses_desired:
+            v = ref.actuator[1]
+            if v != 0.0:
+                ff += math.copysign(friction_magnitude(abs(v), self.friction), v)
+        return ff
+
+    def plan(self, state: FsmState, ref: ReferencePoint, ahead: GridSamples | None = None,
+             t_ns: int = 0) -> DeviceLaw:
+        """The law from now (knot 0 at ``t_ns``: ``ref`` in ``state``) over the reference's
+        samples ``ahead``.  Their FSM states are predicted by a copy of the FSM on the reference
+        and its expected ground contact; that part is kept while neither the samples nor the
+        FSM change (it is the same for the next periods until the next sample is passed)."""
+        ff0 = self.feedforward(int(state), ref)
+        measured_friction = self.friction if (self.friction is not None
+                                              and not self.friction_uses_desired) else None
+        if ahead is None or not ahead.t_s:
+            return DeviceLaw(0.0, 0.0, [ref.actuator[0]], [ref.actuator[1]], [ff0],
+                             [int(state)], self.law_stiffness, self.law_damping,
+                             self.law_spring_gain, self.stiffness, self.torque_limit,
+                             measured_friction)
+        fsm = self.fsm
+        key = (ahead.first_ns, len(ahead.t_s), ahead.t_s[-1],
+               fsm.state, fsm._stance_start_s, fsm._last_contact)
+        if key != self._ahead_key:
+            self._ahead_key = key
+            self._ahead = self._plan_ahead(ahead)
+        angle, velocity, ff, states = self._ahead
+        return DeviceLaw((ahead.first_ns - t_ns) * 1e-9, ahead.spacing_ns * 1e-9,
+                         [ref.actuator[0], *angle], [ref.actuator[1], *velocity], [ff0, *ff],
+                         [int(state), *states], self.law_stiffness, self.law_damping,
+                         self.law_spring_gain, self.stiffness, self.torque_limit,
+                         measured_friction)
+
+    def _plan_ahead(self, ahead: GridSamples) -> tuple[list[float], list[float], list[float],
+                                                        list[int]]:
+        fsm = copy.copy(self.fsm)
+        period = ahead.cycle_period_s
+        ff, states = [], []
+        trace = self._trace = []
+        for t_i, knee, a, v, acc, prog, contact in zip(
+                ahead.t_s, ahead.knee_angle, ahead.actuator_angle, ahead.actuator_velocity,
+                ahead.actuator_acceleration, ahead.progress, ahead.contact_expected,
+                strict=True):
+            st = int(fsm.update(t_i, prog, period, v, contact))
+            trace.append((t_i, fsm.state, fsm._stance_start_s, fsm._last_contact))
+            g = self.plan_gains[st]
+            f = self.law_ratio[st] * (g.inertia_d_kg_m2 * acc + self.stiffness * (a - knee))
+            if self.friction is not None and self.friction_uses_desired and v != 0.0:
+                f += math.copysign(friction_magnitude(abs(v), self.friction), v)
+            ff.append(f)
+            states.append(st)
+        return ahead.actuator_angle, ahead.actuator_velocity, ff, states
+
+    def resync(self, t_s: float) -> bool:
+        """After a stall of the controller: take the FSM as the last plan predicted it for
+        ``t_s`` (the device followed that plan meanwhile, the brake included); the update with
+        the measured contact then follows.  Without this a heel strike seen late would start the
+        stance guard late and keep the brake locked into swing.  True if a knot was taken."""
+        snap = None
+        for entry in self._trace:
+            if entry[0] > t_s:
+                break
+            snap = entry
+        if snap is None:
+            return False
+        _t, self.fsm.state, self.fsm._stance_start_s, self.fsm._last_contact = snap
+        self._ahead_key = None
+        return True
+
+    def step(self, t_s: float, meas: Measurement, ref: ReferencePoint, ground_contact: bool,
+             ahead: GridSamples | None = None, t_ns: int = 0) -> ControlOutput:
+        last, self._last_step_s = self._last_step_s, t_s
+        if last is not None and t_s - last > RESYNC_GAP_S:
+            self.resync(t_s)
         state = self.fsm.update(t_s, ref.progress, ref.cycle_period_s, ref.actuator[1],
                                 ground_contact)
         velocity = self.velocity_filter(meas.actuator_velocity)
@@ -208,24 +279,24 @@ class ImpedanceController:
         e_a = meas.actuator_angle - ref.actuator[0]
         de_a = velocity - ref.actuator[1]
         e_k = meas.knee_angle - ref.knee[0]
+        law = self.plan(state, ref, ahead, t_ns)
         if state == FsmState.STANCE:
             return ControlOutput(0.0, True, state, 0.0, 0.0, 0.0, 0.0, spring, velocity, e_a,
-                                 de_a, e_k, 0.0, False)
+                                 de_a, e_k, 0.0, False, law)
         g = self.gains[state]
+        # the torque of this period: the device's function at age 0
+        lt = evaluate_law(law, law_setpoint(law, 0.0), meas.actuator_angle, velocity, spring)
+        total = lt.total
+        saturated = abs(total) > self.torque_limit
+        if saturated:
+            total = math.copysign(self.torque_limit, total)
+        # its parts in the thesis's terms, for the logs: u_ci of Eq 6.19 and Eq 6.3's two terms
         u = tracking_input(g.inertia_d_kg_m2, self.stiffness, g.stiffness_d_nm_per_rad,
                            g.damping_d_nm_s_per_rad, ref.actuator, ref.knee[0],
                            meas.actuator_angle, velocity)
         t_imp, t_shape = inertia_shaping(u, self.inertia, g.inertia_d_kg_m2, spring)
-        t_fr = 0.0
-        if self.friction is not None:
-            v = ref.actuator[1] if self.friction_uses_desired else velocity
-            t_fr = friction_magnitude(abs(v), self.friction) * (1.0 if v > 0 else
-                                                                -1.0 if v < 0 else 0.0)
-        total = t_imp + t_shape + t_fr
-        saturated = abs(total) > self.torque_limit
-        if saturated:
-            total = math.copysign(self.torque_limit, total)
+        t_fr = lt.total - t_imp - t_shape
         storage = storage_function(self.inertia, self.stiffness, g.stiffness_d_nm_per_rad,
                                    de_a, e_a, e_k)
         return ControlOutput(total, False, state, u, t_imp, t_shape, t_fr, spring, velocity, e_a,
-                             de_a, e_k, storage, saturated)
+                             de_a, e_k, storage, saturated, law)

@@ -201,6 +201,15 @@ class LoadParams:
     fixture_stiffness_nm_per_rad: float = 0.0
     fixture_damping_nm_s_per_rad: float = 0.0
     fixture_release_s: float = 0.0
+    # Mechanical end stops of the knee (a stiff spring-damper outside [min, max]).  Orthosis
+    # default: -10 deg (hyperextension) to 120 deg flexion -- an assumption (the thesis gives no
+    # range): outside the gait's 4-62 deg (Fukuchi 2018 data) and inside the human knee's
+    # passive range of about 0-140 deg.  The massless gait leg (Eq 6.2) has no stop damping
+    # (no knee mass to damp); the pendulum's stop is damped.
+    knee_min_rad: float = -0.17453292519943295
+    knee_max_rad: float = 2.0943951023931953
+    stop_stiffness_nm_per_rad: float = 5000.0
+    stop_damping_nm_s_per_rad: float = 50.0
 
     def validate(self, prefix: str = 'load') -> None:
         if self.kind not in ('gait', 'pendulum'):
@@ -211,6 +220,13 @@ class LoadParams:
         for name in ('fixture_stiffness_nm_per_rad', 'fixture_damping_nm_s_per_rad',
                      'fixture_release_s'):
             _non_negative(f'{prefix}.{name}', getattr(self, name))
+        _finite(f'{prefix}.knee_min_rad', self.knee_min_rad)
+        _finite(f'{prefix}.knee_max_rad', self.knee_max_rad)
+        if not self.knee_min_rad < self.knee_max_rad:
+            raise ParameterError(f'{prefix}.knee_max_rad: must exceed knee_min_rad, got '
+                                 f'[{self.knee_min_rad!r}, {self.knee_max_rad!r}]')
+        _positive(f'{prefix}.stop_stiffness_nm_per_rad', self.stop_stiffness_nm_per_rad)
+        _non_negative(f'{prefix}.stop_damping_nm_s_per_rad', self.stop_damping_nm_s_per_rad)
         if self.detached and self.kind != 'pendulum':
             raise ParameterError(f'{prefix}.detached: only a pendulum load can be detached')
         if self.kind == 'pendulum':
@@ -302,8 +318,17 @@ class ControllerParams:
     spring_torque_filter_cutoff_rad_per_s: float = 0.0  # 0 = off; section 6.5 uses 100
     parameter_error_factor: float = 1.0  # section 6.5: every control-law parameter x 1.2
     max_state_age_s: float = 0.005
-    max_reference_age_s: float = 0.02
     fsm: FsmParams = field(default_factory=FsmParams)
+    # The real-time path (csea_ros.model.device_law): the command carries the law over a
+    # horizon, evaluated at the device every period; past it the device goes passive.
+    # law knots reach this far ahead (0: knot 0 only); the knots are the reference segment's
+    command_horizon_s: float = 0.5
+    reference_horizon_s: float = 1.0  # a reference segment reaches this far ahead
+    reference_knot_spacing_s: float = 0.01  # spacing of its samples (and of the law's knots)
+    fallback_ramp_s: float = 0.1  # past validity: stiffness and feed-forward ramp to 0 in this
+    recovery_ramp_s: float = 0.05  # fresh law after a fallback: blended back in over this
+    brake_engage_tolerance_rad: float = 0.035  # the brake locks only this near its setpoint
+    brake_engage_max_speed_rad_per_s: float = 0.5  # ... and only this slow
 
     def validate(self, prefix: str = 'controller') -> None:
         _positive(f'{prefix}.rate_hz', self.rate_hz)
@@ -318,12 +343,31 @@ class ControllerParams:
                       self.spring_torque_filter_cutoff_rad_per_s)
         _positive(f'{prefix}.parameter_error_factor', self.parameter_error_factor)
         _positive(f'{prefix}.max_state_age_s', self.max_state_age_s)
-        _positive(f'{prefix}.max_reference_age_s', self.max_reference_age_s)
         self.fsm.validate(f'{prefix}.fsm')
+        for name in ('command_horizon_s', 'fallback_ramp_s', 'recovery_ramp_s',
+                     'brake_engage_tolerance_rad', 'brake_engage_max_speed_rad_per_s'):
+            _non_negative(f'{prefix}.{name}', getattr(self, name))
+        for name in ('reference_horizon_s', 'reference_knot_spacing_s'):
+            _positive(f'{prefix}.{name}', getattr(self, name))
+        if self.command_horizon_s > 10.0 or self.reference_horizon_s > 10.0:
+            raise ParameterError(f'{prefix}: command_horizon_s and reference_horizon_s must be '
+                                 f'at most 10 s (the messages carry every knot)')
+        if self.reference_knot_spacing_s < self.period_s * (1 - 1e-9):
+            raise ParameterError(f'{prefix}.reference_knot_spacing_s: must be at least the '
+                                 f'control period {self.period_s!r}, got '
+                                 f'{self.reference_knot_spacing_s!r}')
 
     @property
     def period_s(self) -> float:
         return 1.0 / self.rate_hz
+
+    @property
+    def command_knots_ahead(self) -> int:
+        """Reference samples after now that a law takes, so that it reaches at least
+        ``command_horizon_s`` (the first lies within one spacing of now)."""
+        if self.command_horizon_s <= 0:
+            return 0
+        return int(math.ceil(self.command_horizon_s / self.reference_knot_spacing_s - 1e-9)) + 1
 
 
 @dataclass(frozen=True)

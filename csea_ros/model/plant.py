@@ -20,6 +20,12 @@ Knee side, two kinds (``LoadParams.kind``):
 torque noise); it is passed per control period as values at the start and end of the period
 and interpolated linearly in between.
 
+End stops (``LoadParams.knee_min_rad`` / ``knee_max_rad``): outside its range the knee meets a
+stiff stop.  Pendulum: the stop's torque -k_stop (th_p - lim) - d_stop th_p' (never pulling) adds
+to Eq 4.10.  Massless gait leg: the knee sits where spring, stop and leg torque balance,
+th_ext = (k_s th_a + k_stop lim - tau_ext) / (k_s + k_stop), and the actuator then feels the
+spring torque k_s (th_a - th_ext) instead of tau_ext.
+
 Stick/slip: at zero velocity the resistance can hold any torque up to its static capacity
 C = a tau_EMB,max i_G + (alpha_0 + alpha_1); a *locked* actuator stays at rest while the net
 driving torque is below C, and slips, with kinetic resistance (C_brake + tau_fr(|v|)) sgn(v),
@@ -74,7 +80,34 @@ class Plant:
         self.detached = self.pendulum and ld.detached
         self.fixture = (ld.fixture_stiffness_nm_per_rad, ld.fixture_damping_nm_s_per_rad,
                         ld.fixture_release_s)
+        self.knee_min, self.knee_max = ld.knee_min_rad, ld.knee_max_rad
+        self.stop_k, self.stop_d = ld.stop_stiffness_nm_per_rad, ld.stop_damping_nm_s_per_rad
         self.state = PlantState()
+
+    def stop_torque(self, angle: float, velocity: float) -> float:
+        """Torque of the knee's end stops on the pendulum (0 inside the range, never pulling)."""
+        if angle > self.knee_max:
+            return min(0.0, -self.stop_k * (angle - self.knee_max) - self.stop_d * velocity)
+        if angle < self.knee_min:
+            return max(0.0, self.stop_k * (self.knee_min - angle) - self.stop_d * velocity)
+        return 0.0
+
+    def gait_knee_angle(self, actuator_angle: float, load: float) -> float:
+        """Knee angle of the massless leg: Eq 4.5, or the balance at an end stop."""
+        k_s = self.stiffness
+        free = actuator_angle - load / k_s
+        if free > self.knee_max:
+            return (k_s * actuator_angle + self.stop_k * self.knee_max - load) / (k_s + self.stop_k)
+        if free < self.knee_min:
+            return (k_s * actuator_angle + self.stop_k * self.knee_min - load) / (k_s + self.stop_k)
+        return free
+
+    def gait_spring_torque(self, actuator_angle: float, load: float) -> float:
+        """What the actuator feels from the massless leg: tau_ext inside the range."""
+        free = actuator_angle - load / self.stiffness
+        if self.knee_min <= free <= self.knee_max:
+            return load
+        return self.stiffness * (actuator_angle - self.gait_knee_angle(actuator_angle, load))
 
     def coupling(self, t_s: float) -> tuple[float, float]:
         """(stiffness, damping) between actuator and pendulum at t: the series spring k_s, or
@@ -101,7 +134,7 @@ class Plant:
                        knee_velocity, brake_activation, locked)
         s.load_torque = load_torque
         if not self.pendulum:
-            s.knee_angle = actuator_angle - load_torque / self.stiffness
+            s.knee_angle = self.gait_knee_angle(actuator_angle, load_torque)
         self.state = s
         s.spring_torque = self.coupling_torque()
 
@@ -140,8 +173,12 @@ class Plant:
             s.t_s += h
         s.load_torque = load_end
         if not self.pendulum:
-            s.knee_angle = s.actuator_angle - load_end / k_s
-            s.knee_velocity = s.actuator_velocity - (load_end - load_start) / period_s / k_s
+            knee0 = s.knee_angle
+            s.knee_angle = self.gait_knee_angle(s.actuator_angle, load_end)
+            if s.knee_angle == s.actuator_angle - load_end / k_s:
+                s.knee_velocity = s.actuator_velocity - (load_end - load_start) / period_s / k_s
+            else:  # at a stop: the knee's mean rate over the period
+                s.knee_velocity = (s.knee_angle - knee0) / period_s
         s.spring_torque = (k_s * (s.actuator_angle - s.knee_angle) if not self.detached
                            else self.coupling_torque())
 
@@ -159,26 +196,28 @@ class Plant:
                       capacity: float) -> None:
         s = self.state
         static = capacity + self.static_friction
+        x0 = s.actuator_angle
+        felt = self.gait_spring_torque
         if s.locked:
-            if abs(tau_a - load0) <= static:
+            if abs(tau_a - felt(x0, load0)) <= static:
                 return
             s.locked = False
         inertia = self.inertia
         v0 = s.actuator_velocity
         loadm = 0.5 * (load0 + load1)
 
-        def acc(v: float, load: float) -> float:
-            net = tau_a - load
+        def acc(x: float, v: float, load: float) -> float:
+            net = tau_a - felt(x, load)
             return (net - self._resistance(v, net, capacity)) / inertia
 
-        k1v = acc(v0, load0)
-        k2v = acc(v0 + 0.5 * h * k1v, loadm)
-        k3v = acc(v0 + 0.5 * h * k2v, loadm)
-        k4v = acc(v0 + h * k3v, load1)
+        k1v = acc(x0, v0, load0)
+        k2v = acc(x0 + 0.5 * h * v0, v0 + 0.5 * h * k1v, loadm)
+        k3v = acc(x0 + 0.5 * h * (v0 + 0.5 * h * k1v), v0 + 0.5 * h * k2v, loadm)
+        k4v = acc(x0 + h * (v0 + 0.5 * h * k2v), v0 + h * k3v, load1)
         s.actuator_angle += h * (v0 + h * (k1v + k2v + k3v) / 6.0)
         v1 = v0 + h * (k1v + 2.0 * k2v + 2.0 * k3v + k4v) / 6.0
         if static > 0.0 and ((v0 > 0.0 >= v1) or (v0 < 0.0 <= v1)) \
-                and abs(tau_a - load1) <= static:
+                and abs(tau_a - felt(s.actuator_angle, load1)) <= static:
             v1 = 0.0
             s.locked = True
         s.actuator_velocity = v1
@@ -202,7 +241,7 @@ class Plant:
             spring = k_s * (ta - tp)
             if d_c:
                 spring += d_c * (va - vp)
-            ap = (spring - dp * vp - gg * math.sin(tp) - load) / ip
+            ap = (spring - dp * vp - gg * math.sin(tp) - load + self.stop_torque(tp, vp)) / ip
             if locked:
                 return 0.0, 0.0, vp, ap
             net = tau_a - spring

@@ -8,16 +8,19 @@ that the graph reproduces it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from .control import ControlOutput, ImpedanceController, Measurement, ReferencePoint
+from .device_law import DeviceLawConfig, DeviceOutput, LawEvaluator
 from .fsm import FsmState
 from .gait import GaitModel
 from .plant import Plant, PlantState, Sensors
 from .reference import LockedStanceReference, Reference, ReferenceSamples
 from .scenario import Scenario
+from .trajectory import ReferenceBuffer, segment_from_samples
 
 # Columns of the run log, one row per control period (values at the start of the period; the
 # command is the one held during the period).
@@ -125,6 +128,13 @@ class RunSetup:
         initial_plant_state(plant, self.scenario, self.ref, self.starts_locked)
         return plant
 
+    def make_device(self) -> LawEvaluator:
+        """The device's law evaluator (its brake already holding when the run starts locked)."""
+        device = LawEvaluator(DeviceLawConfig.from_params(self.scenario.params))
+        if self.starts_locked:
+            device.start_locked()
+        return device
+
     def make_sensors(self) -> Sensors:
         """The sensors, drawing from the run's generator (after the load noise)."""
         return Sensors(self.scenario.params, self.rng, self.period_s)
@@ -154,14 +164,15 @@ def prepare_run(scenario: Scenario, gait: GaitModel | None = None,
 
 
 def log_row(setup: RunSetup, k: int, s: PlantState, measured: tuple[float, float, float],
-            rp: ReferencePoint, out: ControlOutput) -> tuple[float, ...]:
-    """One row of :data:`LOG_COLUMNS`: state at the start of period k and the command held."""
+            rp: ReferencePoint, out: ControlOutput, applied: DeviceOutput) -> tuple[float, ...]:
+    """One row of :data:`LOG_COLUMNS`: state at the start of period k and the command held
+    (torque and brake as the device applied them)."""
     a, v, knee = measured
     return (float(setup.t[k]), s.actuator_angle, s.actuator_velocity, s.knee_angle,
             s.knee_velocity, a, v, knee, rp.knee[0], rp.knee[1], rp.actuator[0],
             rp.actuator[1], rp.actuator[2], rp.torque[0], rp.progress,
             float(setup.ref.cycle_index[k]), float(setup.contact[k]), float(out.fsm_state),
-            float(out.brake_engage), float(s.locked), s.brake_activation, out.torque_nm,
+            float(applied.brake_engage), float(s.locked), s.brake_activation, applied.torque_nm,
             out.control_input, out.torque_impedance, out.torque_inertia_shaping,
             out.torque_friction, s.spring_torque, out.spring_torque_estimate,
             s.load_torque, float(setup.disturbance[k]), out.storage_function,
@@ -173,33 +184,52 @@ def diverged(s: PlantState) -> bool:
     return not (math.isfinite(s.actuator_angle) and abs(s.actuator_angle) < 1e3)
 
 
-# What the plant applies without a valid command (none, too old, non-finite): zero torque, brake
-# released -- the specimen's brake is energised = locked and releases on power loss, so this is
-# what a dead controller gets (sim_plant's safe state).
-PLANT_SAFE_TORQUE_NM = 0.0
-PLANT_SAFE_BRAKE_ENGAGE = False
-
-
 def simulate(scenario: Scenario, gait: GaitModel | None = None,
-             duration_s: float | None = None) -> RunLog:
-    """Run the scenario in process and return the log (deterministic for a given seed)."""
+             duration_s: float | None = None,
+             outages: Sequence[tuple[float, float]] = ()) -> RunLog:
+    """Run the scenario in process and return the log (deterministic for a given seed).
+
+    ``outages``: (start, length) in s of controller stalls: the controller does not step and
+    the device evaluates the last law it got (:mod:`~csea_ros.model.device_law`).  With
+    outages the controller plans over ``command_horizon_s`` on the reference's samples (as the
+    real-time node does); without, its law has knot 0 only (as in lockstep)."""
     setup = prepare_run(scenario, gait, duration_s)
     period = setup.period_s
+    period_ns = int(round(period * 1e9))
     controller = setup.make_controller()
+    device = setup.make_device()
     plant = setup.make_plant()
     sensors = setup.make_sensors()
     ref, contact, load = setup.ref, setup.contact, setup.load
+    buffer, knots = None, 0
+    if outages:
+        c = scenario.params.controller
+        spacing_ns = int(round(c.reference_knot_spacing_s * 1e9))
+        t_knots = np.arange(0, setup.steps * period_ns + spacing_ns, spacing_ns) * 1e-9
+        r = setup.reference.evaluate(t_knots)
+        buffer = ReferenceBuffer()
+        buffer.insert(segment_from_samples(0, spacing_ns, r, ground_contact_signal(
+            scenario, setup.gait, r, t_knots)))
+        knots = c.command_knots_ahead
+    stalled = [(int(round(a / period)), int(round((a + b) / period))) for a, b in outages]
 
     rows: list[tuple[float, ...]] = []
     meas = Measurement(0.0, 0.0, 0.0)
     s = plant.state
+    out = None
     for k in range(setup.steps):
         measured = sensors.measure(s)
         meas.actuator_angle, meas.actuator_velocity, meas.knee_angle = measured
         rp = reference_point(ref, k)
-        out = controller.step(float(setup.t[k]), meas, rp, bool(contact[k]))
-        rows.append(log_row(setup, k, s, measured, rp, out))
-        plant.advance(period, out.torque_nm, out.brake_engage, float(load[k]),
+        t_ns = k * period_ns
+        if out is None or not any(a <= k < b for a, b in stalled):
+            ahead = buffer.knots_after(t_ns, knots) if buffer is not None else None
+            out = controller.step(float(setup.t[k]), meas, rp, bool(contact[k]), ahead, t_ns)
+            # the device evaluates the command's law on the same measurement, at age 0
+            device.command(out.law, t_ns)
+        applied = device.step(t_ns, *measured)
+        rows.append(log_row(setup, k, s, measured, rp, out, applied))
+        plant.advance(period, applied.torque_nm, applied.brake_engage, float(load[k]),
                       float(load[k + 1]))
         if diverged(s):
             break  # diverged: keep what was logged so far (the evaluation reports unstable)
@@ -208,7 +238,7 @@ def simulate(scenario: Scenario, gait: GaitModel | None = None,
     return RunLog(cols, period, scenario)
 
 
-__all__ = ['LOG_COLUMNS', 'PLANT_SAFE_BRAKE_ENGAGE', 'PLANT_SAFE_TORQUE_NM', 'RunLog', 'RunSetup',
+__all__ = ['LOG_COLUMNS', 'RunLog', 'RunSetup',
            'diverged', 'log_row', 'prepare_run', 'simulate', 'FsmState']
 
 

@@ -54,7 +54,8 @@ EXIT_CONFIG_ERROR = 2
 
 BIG = 1.0e9
 # Parameters that may be negative (everything else physical is >= 0).
-_SIGNED = {'reference.hold_angle_rad': 1.2, 'reference.amplitude_rad': 1.2}
+_SIGNED = {'reference.hold_angle_rad': 1.2, 'reference.amplitude_rad': 1.2,
+           'params.load.knee_min_rad': 3.2, 'params.load.knee_max_rad': 3.2}
 _UNIT_HINTS = (('_nm_per_rad', 'N m/rad'), ('_nm_s_per_rad', 'N m s/rad'), ('_kg_m2', 'kg m^2'),
                ('_kg_m', 'kg m'), ('_nm', 'N m'), ('_hz', 'Hz'), ('_rad_per_s', 'rad/s'),
                ('_rad', 'rad'), ('_s', 's'), ('_kg', 'kg'), ('_w', 'W'), ('_ohm', 'ohm'),

@@ -126,6 +126,7 @@ from ..hardware.razor_imu import RazorConfig, RazorImu, ShankEstimate
 from ..hardware.sim_epos import SimEpos
 from ..hardware.sim_imu import SimRazor
 from ..hardware.units import DriveScaling
+from ..model.device_law import DeviceLawConfig, LawEvaluator
 from ..model.params import ParameterError
 from ..model.plant_io import axis_angle_quaternion, measured_efforts
 from ..model.scenario import Scenario, load_scenario, parse_set
@@ -139,8 +140,10 @@ from .common import (
     run_specs,
     scenario_from_values,
     set_stamp,
+    stamp_ns,
     system_specs,
 )
+from .law_msgs import law_from_command
 from .sim_plant_node import ground_truth_message
 from .timing import InputAge, timing_stats
 
@@ -220,8 +223,24 @@ PARAMS: tuple[Param, ...] = (
        choices=('hold', 'extrapolate')),
     _p('imu.max_extrapolation_s', 0.04, 'extrapolation horizon with gap_fill extrapolate (s)',
        1e-3, 1.0),
-    _p('watchdog.command_timeout_s', 0.05, 'an actuator_command older than this (s) latches '
-       'the safe state', 1e-3, 10.0),
+    _p('watchdog.command_timeout_s', 0.5, 'an actuator_command older than this (s) latches '
+       'the safe state (the device goes passive by itself past the law\'s horizon, 0.3 s by '
+       'default: this is the latch of a dead controller)', 1e-3, 10.0),
+    _p('law.velocity_filter_cutoff_rad_per_s', 0.0, 'low-pass on the drive velocity for the '
+       'law (rad/s; 0 = off; section 6.5 uses 100)', 0.0, 1e5),
+    _p('law.spring_torque_filter_cutoff_rad_per_s', 0.0, 'low-pass on the spring-torque '
+       'estimate (rad/s; 0 = off)', 0.0, 1e5),
+    _p('law.fallback_ramp_s', 0.1, 'past the law\'s horizon or in a latched fault: stiffness and '
+       'feed-forward ramp to zero over this, the damping stays (s)', 0.0, 10.0),
+    _p('law.recovery_ramp_s', 0.05, 'a fresh law after a fallback is blended in over this (s)',
+       0.0, 10.0),
+    _p('law.brake_engage_tolerance_rad', 0.035, 'the brake locks only this near the setpoint '
+       '(rad)', 0.0, 1.0),
+    _p('law.brake_engage_max_speed_rad_per_s', 0.5, '... and only this slow (rad/s)', 0.0, 100.0),
+    _p('law.passive_damping_nm_s_per_rad', 10.0, 'damping before any law has come '
+       '(N m s/rad)', 0.0, 1e4),
+    _p('law.torque_limit_nm', 30.0, 'the bridge\'s own torque limit at the gear output (N m; '
+       'motor heating on the bench, section 7.4)', 0.0, 1e3),
     _p('watchdog.imu_stale_s', 0.1, 'an IMU sample older than this (s) latches the safe state '
        '(5 frame periods)', 0.025, 10.0),
     _p('watchdog.heartbeat_timeout_s', 0.1, 'drive heartbeat loss time, both directions '
@@ -344,6 +363,18 @@ def scenario_plant(name_or_path: str) -> str:
     return load_scenario(name_or_path).plant
 
 
+def _law_values(scenario: Scenario) -> dict[str, float]:
+    """The bridge's ``law.*`` settings from the scenario's parameter set."""
+    c = DeviceLawConfig.from_params(scenario.params)
+    return {'velocity_filter_cutoff_rad_per_s': c.velocity_filter_cutoff_rad_per_s,
+            'spring_torque_filter_cutoff_rad_per_s': c.spring_torque_filter_cutoff_rad_per_s,
+            'fallback_ramp_s': c.fallback_ramp_s, 'recovery_ramp_s': c.recovery_ramp_s,
+            'brake_engage_tolerance_rad': c.brake_engage_tolerance_rad,
+            'brake_engage_max_speed_rad_per_s': c.brake_engage_max_speed_rad_per_s,
+            'passive_damping_nm_s_per_rad': c.passive_damping_nm_s_per_rad,
+            'torque_limit_nm': c.torque_limit_nm}
+
+
 def runner_parameters(scenario: Scenario, stats_path: str = '',
                       overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """Dotted parameters of ``/hardware_bridge`` for ``csea-run`` to run ``scenario`` with the
@@ -369,7 +400,8 @@ def runner_parameters(scenario: Scenario, stats_path: str = '',
         'publish_ground_contact': True,
         # generous times: a shared 2-core machine shows ~80 ms scheduling stalls
         'can.feedback_timeout_s': 0.1,
-        'watchdog.command_timeout_s': 0.3,
+        'watchdog.command_timeout_s': 0.5,
+        **{f'law.{k}': v for k, v in _law_values(scenario).items()},
         'watchdog.heartbeat_timeout_s': 0.4,
         'watchdog.imu_stale_s': 0.3,
         'diagnostics_rate_hz': 10.0,
@@ -592,6 +624,18 @@ class HardwareBridgeNode(Node):
         self._io = threading.RLock()
         self._stop = threading.Event()
         self._cmd: ActuatorCommand | None = None
+        # the device side of the command (csea_ros.model.device_law), evaluated in the loop
+        v = self.values
+        self.device = LawEvaluator(DeviceLawConfig(
+            self.period_s, float(v['law.velocity_filter_cutoff_rad_per_s']),
+            float(v['law.spring_torque_filter_cutoff_rad_per_s']),
+            float(v['law.fallback_ramp_s']), float(v['law.recovery_ramp_s']),
+            float(v['law.brake_engage_tolerance_rad']),
+            float(v['law.brake_engage_max_speed_rad_per_s']),
+            float(v['law.passive_damping_nm_s_per_rad']), float(v['law.torque_limit_nm']),
+            self.stiffness))
+        self._pending: tuple | None = None  # (law or None, stamp) for the loop thread
+        self._bad_command: str | None = None
         # the command's age in the loop's running time (a stall of the bridge itself is not the
         # controller's silence: its commands are queued in DDS until the bridge wakes)
         self._cmd_age = InputAge(self.period_s,
@@ -741,6 +785,12 @@ class HardwareBridgeNode(Node):
     def _on_command(self, msg: ActuatorCommand) -> None:
         self._cmd = msg
         self._cmd_age.arrived(time.monotonic())
+        try:
+            law = law_from_command(msg)
+        except ValueError as exc:
+            self._bad_command = str(exc)
+            law = None
+        self._pending = (law, stamp_ns(msg.header.stamp))
         if self.command_log is not None:
             self.command_log.append((time.time(), float(msg.motor_torque)))
 
@@ -781,13 +831,14 @@ class HardwareBridgeNode(Node):
         """Latch every present cause (called each period under the io lock)."""
         if self._estop:
             self._latch('estop', 'estop received')
-        cmd, age = self._cmd, self._cmd_age.age(now)
+        age = self._cmd_age.age(now)
         timeout = float(self.values['watchdog.command_timeout_s'])
         if age is not None and age > timeout:
             self._latch('command_watchdog', f'no actuator_command for '
                         f'{age * 1e3:.0f} ms (watchdog {timeout * 1e3:.0f} ms)')
-        if cmd is not None and not math.isfinite(cmd.motor_torque):
-            self._latch('bad_command', f'non-finite torque command {cmd.motor_torque!r}')
+        if self._bad_command is not None:
+            self._latch('bad_command', f'actuator_command rejected: {self._bad_command}')
+            self._bad_command = None
         problem = self._imu_problem(now)
         if problem is not None:
             self._latch(*problem)
@@ -842,13 +893,20 @@ class HardwareBridgeNode(Node):
         cmd = self._cmd
         stamp = time.time_ns()  # the node clock: ROS time without sim time = system clock
         fb = None
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            self.device.command(*pending)
+        if safe:  # latched: passive (damping kept, stiffness and feed-forward ramp out)
+            self.device.command(None, 0)
         if drive.fault is None and drive.enabled:
-            if safe or cmd is None:
+            fb0, est0 = self._last_fb, self._last_est
+            if cmd is None or fb0 is None or est0 is None:
                 torque = 0.0
                 want_brake = brake.policy.value == 'engage'
-            else:
-                torque = float(cmd.motor_torque)
-                want_brake = bool(cmd.brake_engage)
+            else:  # the law on the freshest feedback (the previous SYNC's) and IMU estimate
+                out = self.device.step(stamp, fb0.actuator_angle_rad,
+                                       fb0.actuator_velocity_rad_s, est0.angle_rad)
+                torque, want_brake = out.torque_nm, out.brake_engage
             if brake.commanded_engaged is not want_brake:
                 brake.command(want_brake)
             try:

@@ -5,41 +5,37 @@ compensation (Eq 7.3) + torque limit, as a node around
     ros2 run csea_ros impedance_controller --ros-args --params-file \\
         config/nodes/impedance_controller.yaml
 
-One control step per ``joint_states`` sample, with the ``ground_contact`` (heel strike, FSM
-state 1) and ``reference`` samples:
+The command it sends is the law, not a torque (:mod:`csea_ros.model.device_law`): setpoint,
+feed-forward and FSM state per knot up to ``params.controller.command_horizon_s`` ahead, the
+gains per state, evaluated by the device every period on its freshest measurement.  The
+reference comes as trajectory segments (``reference_trajectory``) that reach ahead; the
+controller samples them (:class:`csea_ros.model.trajectory.ReferenceBuffer`) and publishes the
+sample it used on ``reference`` (csea_msgs/KneeReference, for the recorder and ``gait_phase``).
 
-* lockstep (``lockstep`` true): the step for sample k runs when joint_states, ground_contact and
-  reference stamped k T have all arrived (any order); the reference's age is then zero and the
-  step is bit-identical to the in-process loop.  A repeated sample (the plant's start-up resend)
-  is answered with the command already computed for it.
-* real time: the step runs on each joint_states arrival with the newest reference and contact;
-  the reference is carried forward from its stamp to the sample's stamp by its derivatives
-  (:func:`csea_ros.model.latency.advance_reference`), so topic latency adds no tracking error.
+* lockstep (``lockstep`` true): the step for sample k runs when joint_states and
+  ground_contact stamped k T and a reference segment holding k T have arrived (any order); the
+  law then has knot 0 only (the device evaluates it at age 0) and the step is bit-identical to
+  the in-process loop.  A repeated sample is answered with the command already computed.
+* real time: one step per joint_states arrival with the newest contact; a stalled controller
+  costs nothing while its last law is valid.
 
-Safe state (never a stale or bad input): a joint state older than
-``params.controller.max_state_age_s`` or a reference older than
-``params.controller.max_reference_age_s`` (age = node clock minus stamp), a non-finite value,
-or ``estop`` true -> torque 0, ``mode`` MODE_FAULT, ``fault_code``/``fault_reason`` in
-``controller_state``, the FSM does not advance.  Brake policy (``fault_brake``): ``release``
-(default) = the brake's own fail-safe state (the specimen's brake is energised = locked and
-releases on power loss, so a fault behaves like a power loss and the leg is free), ``engage`` =
-lock the actuator, ``hold`` = keep the last commanded brake state (stays locked in stance, free
-in swing).  In real time a watchdog (every ``max_state_age_s``) publishes the safe command when
-no fresh joint state arrives.  The fault clears by itself when fresh valid input returns.
+Faults: ``estop`` true, no reference for the sample's time, a missing or stale ground contact,
+a malformed or non-finite input -> a command with ``mode`` MODE_FAULT and no law: the device
+goes passive (stiffness and feed-forward ramp to zero, damping stays, the brake only where it
+already holds), ``fault_code``/``fault_reason`` in ``controller_state``.  A joint state older
+than ``params.controller.max_state_age_s`` (the controller woke from a stall) is not answered:
+the device keeps evaluating the last law.  The fault clears when valid input returns.
 
 Parameters: the model's :class:`~csea_ros.model.params.SystemParams` under ``params.``
 (validated by the model at start and on every change).  Runtime-settable: the gains of both
-swing states (``params.controller.swing_flexion.*``, ``swing_extension.*``), friction
-compensation, the FSM triggers (``params.controller.fsm.*``) and the age limits; everything else
-(plant model, rate, filters, parameter error factor) is read-only.  A change keeps the FSM state
-and the filter states.
+swing states, friction compensation, the FSM triggers and the age limit; everything else is
+read-only.  A change keeps the FSM state and the filter states.
 
-Topics (relative): subscribes ``joint_states``, ``ground_contact``, ``reference`` (lockstep:
-reliable keep-last 5000; real time: best-effort keep-last-1, the newest sample only) and
-``estop`` (std_msgs/Bool, reliable); publishes ``actuator_command`` (torque and brake in one
-message) and ``controller_state``, reliable keep-last 1000 (REALTIME_DEPTH; lockstep 5000).
-Both are stamped with the stamp of the joint-state sample they answer (in lockstep = the time
-they were computed), which makes the sensor-to-command latency measurable at the plant.
+Topics (relative): subscribes ``joint_states``, ``ground_contact`` (lockstep: reliable keep-last
+5000; real time: best-effort keep-last-1), ``reference_trajectory`` (reliable) and ``estop``;
+publishes ``actuator_command``, ``controller_state`` and ``reference`` (the sample used; in real
+time at 100 Hz), reliable keep-last 1000 (lockstep 5000), stamped with the stamp of the
+joint-state sample they answer.
 """
 from __future__ import annotations
 
@@ -48,7 +44,13 @@ import time
 from typing import Any
 
 import numpy as np
-from csea_msgs.msg import ActuatorCommand, ControllerState, GroundContact, KneeReference
+from csea_msgs.msg import (
+    ActuatorCommand,
+    ControllerState,
+    GroundContact,
+    KneeReference,
+    KneeReferenceTrajectory,
+)
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -58,8 +60,9 @@ from std_msgs.msg import Bool
 from ..model.control import ControlOutput, ImpedanceController, Measurement, ReferencePoint
 from ..model.electrical import power_series
 from ..model.fsm import FsmState
-from ..model.latency import advance_reference, is_stale, reference_is_finite, sample_age_s
+from ..model.latency import is_stale, sample_age_s
 from ..model.params import ParameterError, SystemParams, system_from_mapping
+from ..model.trajectory import ReferenceBuffer
 from .common import (
     LOCKSTEP_DEPTH,
     REALTIME_DEPTH,
@@ -70,30 +73,35 @@ from .common import (
     latest_only,
     main_for,
     reliable,
+    set_stamp,
     stamp_ns,
     system_specs,
     unflatten,
 )
+from .law_msgs import clear_law, fill_command, segment_from_message
 
 NODE_NAME = 'impedance_controller'
 _SETTABLE_PREFIXES = ('params.controller.swing_flexion.', 'params.controller.swing_extension.',
                       'params.controller.fsm.')
 _SETTABLE = {'params.controller.friction_compensation',
              'params.controller.friction_compensation_velocity',
-             'params.controller.max_state_age_s', 'params.controller.max_reference_age_s'}
+             'params.controller.max_state_age_s'}
 FAULT_BRAKE_POLICIES = ('release', 'engage', 'hold')
+REFERENCE_ECHO_NS = 10_000_000  # real time: the sample used goes out at 100 Hz
 
 
 def runtime_settable(name: str) -> bool:
     return name in _SETTABLE or name.startswith(_SETTABLE_PREFIXES)
 
 
-def reference_from_msg(msg: KneeReference) -> ReferencePoint:
-    period = msg.cycle_period_s if msg.cycle_period_s > 0 else math.inf
-    return ReferencePoint((msg.knee_angle, msg.knee_velocity, msg.knee_acceleration),
-                          (msg.knee_torque, msg.knee_torque_rate, msg.knee_torque_accel),
-                          (msg.actuator_angle, msg.actuator_velocity, msg.actuator_acceleration),
-                          msg.progress, period)
+def reference_message(msg: KneeReference, rp: ReferencePoint, contact_expected: bool) -> None:
+    """Fill a KneeReference with the sample the controller used (header is the caller's)."""
+    msg.knee_angle, msg.knee_velocity, msg.knee_acceleration = rp.knee
+    msg.knee_torque, msg.knee_torque_rate, msg.knee_torque_accel = rp.torque
+    msg.actuator_angle, msg.actuator_velocity, msg.actuator_acceleration = rp.actuator
+    msg.progress = rp.progress
+    msg.cycle_period_s = rp.cycle_period_s if math.isfinite(rp.cycle_period_s) else 0.0
+    msg.ground_contact_expected = bool(contact_expected)
 
 
 class ImpedanceControllerNode(Node):
@@ -132,30 +140,36 @@ class ImpedanceControllerNode(Node):
         self.last_brake = False
         self.estop = False
         self.latest_state: JointState | None = None
-        self.latest_ref: KneeReference | None = None
         self.latest_contact: GroundContact | None = None
-        self.matcher = StampMatcher(('joint_states', 'ground_contact', 'reference'))
+        self.buffer = ReferenceBuffer()
+        self.matcher = StampMatcher(('joint_states', 'ground_contact'))
         self.answered: dict[int, tuple[ActuatorCommand, ControllerState]] = {}
         self.last_stepped_ns = -1
         # outputs built once and refilled (publish serialises synchronously)
         self._cmd_msg = ActuatorCommand()
         self._state_msg = ControllerState()
         self._safe_state_msg = ControllerState()
+        self._ref_msg = KneeReference()
+        self._next_echo_ns = 0
+        self._skipped_stale = 0
         self.last_output_ns = 0
         qos_in = reliable(LOCKSTEP_DEPTH) if self.lockstep else latest_only()
         depth = LOCKSTEP_DEPTH if self.lockstep else REALTIME_DEPTH
         self.pub_cmd = self.create_publisher(ActuatorCommand, 'actuator_command', reliable(depth))
         self.pub_state = self.create_publisher(ControllerState, 'controller_state',
                                                reliable(depth))
+        self.pub_ref = self.create_publisher(KneeReference, 'reference', reliable(depth))
         subs = {
             'joint_states': self.create_subscription(JointState, 'joint_states', self._on_state,
                                                      qos_in),
-            'reference': self.create_subscription(KneeReference, 'reference', self._on_reference,
-                                                  qos_in),
+            'reference_trajectory': self.create_subscription(
+                KneeReferenceTrajectory, 'reference_trajectory', self._on_reference,
+                reliable(LOCKSTEP_DEPTH if self.lockstep else 10)),
             'ground_contact': self.create_subscription(GroundContact, 'ground_contact',
                                                        self._on_contact, qos_in)}
         self.ready = ReadyMarker(self, {'actuator_command': self.pub_cmd,
-                                        'controller_state': self.pub_state}, subs)
+                                        'controller_state': self.pub_state,
+                                        'reference': self.pub_ref}, subs)
         self.create_subscription(Bool, 'estop', self._on_estop, reliable(10))
         self.watchdog = None
         if not self.lockstep:
@@ -187,7 +201,8 @@ class ImpedanceControllerNode(Node):
     def _limits(self) -> None:
         c = self.system.controller
         self.max_state_age = c.max_state_age_s
-        self.max_ref_age = c.max_reference_age_s
+        # real time: law knots over the horizon (lockstep: knot 0, evaluated at age 0)
+        self.knots_ahead = 0 if self.lockstep else c.command_knots_ahead
 
     # -- inputs -------------------------------------------------------------------------------
     def _on_estop(self, msg: Bool) -> None:
@@ -199,11 +214,17 @@ class ImpedanceControllerNode(Node):
             self.matcher.add('ground_contact', stamp_ns(msg.header.stamp), msg)
             self._try_lockstep(stamp_ns(msg.header.stamp))
 
-    def _on_reference(self, msg: KneeReference) -> None:
-        self.latest_ref = msg
+    def _on_reference(self, msg: KneeReferenceTrajectory) -> None:
+        try:
+            self.buffer.insert(segment_from_message(msg))
+        except ValueError as exc:  # a bad segment is dropped; the held reference stays
+            self.get_logger().error(f'reference_trajectory rejected: {exc}',
+                                    throttle_duration_sec=1.0)
+            return
         if self.lockstep:
-            self.matcher.add('reference', stamp_ns(msg.header.stamp), msg)
-            self._try_lockstep(stamp_ns(msg.header.stamp))
+            pending = self.matcher.data['joint_states']
+            if pending:
+                self._try_lockstep(min(pending))
 
     def _on_state(self, msg: JointState) -> None:
         ns = stamp_ns(msg.header.stamp)
@@ -217,17 +238,17 @@ class ImpedanceControllerNode(Node):
             self.matcher.add('joint_states', ns, msg)
             self._try_lockstep(ns)
         else:
-            self._step(msg, self.latest_ref, self.latest_contact)
+            self._step(msg, self.latest_contact)
 
     def _try_lockstep(self, ns: int) -> None:
         if ns <= self.last_stepped_ns:
             return
         got = self.matcher.complete(ns)
-        if got is None:
+        if got is None or not self.buffer.covers(ns):
             return
         self.matcher.drop_through(ns)
         self.last_stepped_ns = ns
-        self._step(got['joint_states'], got['reference'], got['ground_contact'])
+        self._step(got['joint_states'], got['ground_contact'])
 
     def _now_ns(self) -> int:
         """Node clock (ns): without sim time the system clock, read directly (cheaper than an
@@ -239,10 +260,19 @@ class ImpedanceControllerNode(Node):
     def _on_watchdog(self) -> None:
         if time.monotonic_ns() - self.last_output_ns < self.max_state_age * 1e9:
             return
+        # no command: the device keeps evaluating the last law while it is valid, then goes
+        # passive by itself; only the state reports the silence
         now = self._now_ns()
         reason = 'no joint state received' if self.latest_state is None else \
             'joint state older than max_state_age_s'
-        self._publish_safe(now, ControllerState.FAULT_STALE_STATE, reason, None)
+        st = self._safe_state_msg
+        set_stamp(st.header.stamp, now)
+        st.fsm_state = int(self.controller.fsm.state)
+        st.brake_engaged = self.last_brake
+        st.fault_code = ControllerState.FAULT_STALE_STATE
+        st.fault_reason = reason
+        self.pub_state.publish(st)
+        self.last_output_ns = time.monotonic_ns()
 
     # -- the step -----------------------------------------------------------------------------
     def _measurement(self, msg: JointState) -> Measurement | None:
@@ -261,39 +291,54 @@ class ImpedanceControllerNode(Node):
             return None
         return m
 
-    def _step(self, state: JointState, ref_msg: KneeReference | None,
-              contact: GroundContact | None) -> None:
+    def _step(self, state: JointState, contact: GroundContact | None) -> None:
         t_ns = stamp_ns(state.header.stamp)
         # lockstep: inputs are paired by stamp and the plant waits for this answer, so sim time
         # is the sample's stamp (every age 0; no /clock subscription needed)
         now = t_ns if self.lockstep else self._now_ns()
         if self.estop:
             return self._publish_safe(t_ns, ControllerState.FAULT_ESTOP, 'estop', None)
-        if is_stale(sample_age_s(now, t_ns), self.max_state_age):
+        age = sample_age_s(now, t_ns)
+        if is_stale(age, self.max_state_age):
+            # woke from a stall: answering an old sample helps nobody; the device's law holds
+            self._skipped_stale += 1
+            self.get_logger().warning(f'joint state {age * 1e3:.1f} ms old: not answered '
+                                      f'({self._skipped_stale} so far)',
+                                      throttle_duration_sec=1.0)
+            return None
+        rp = self.buffer.sample(t_ns)
+        if rp is None:
+            end = self.buffer.end_ns
+            reason = 'no reference received' if end is None else \
+                f'reference ended {(t_ns - end) * 1e-6:.1f} ms before this sample'
+            return self._publish_safe(t_ns, ControllerState.FAULT_STALE_REFERENCE, reason, None)
+        if contact is None:
             return self._publish_safe(t_ns, ControllerState.FAULT_STALE_STATE,
-                                      f'joint state {sample_age_s(now, t_ns) * 1e3:.1f} ms old',
-                                      None)
-        if ref_msg is None:
-            return self._publish_safe(t_ns, ControllerState.FAULT_STALE_REFERENCE,
-                                      'no reference received', None)
-        ref_ns = stamp_ns(ref_msg.header.stamp)
-        if is_stale(sample_age_s(now, ref_ns), self.max_ref_age):
-            return self._publish_safe(t_ns, ControllerState.FAULT_STALE_REFERENCE,
-                                      f'reference {sample_age_s(now, ref_ns) * 1e3:.1f} ms old',
-                                      None)
-        if contact is None or is_stale(sample_age_s(now, stamp_ns(contact.header.stamp)),
-                                       max(self.max_contact_age, self.max_state_age)):
-            return self._publish_safe(t_ns, ControllerState.FAULT_STALE_STATE,
-                                      'ground contact missing or stale', None)
+                                      'no ground contact received', None)
+        if is_stale(sample_age_s(now, stamp_ns(contact.header.stamp)),
+                    max(self.max_contact_age, self.max_state_age)):
+            # woke from a stall with the joint state first in the queue: like an old joint
+            # state, not answered (the device's law holds; the next contact comes within its
+            # heartbeat)
+            self._skipped_stale += 1
+            return None
         meas = self._measurement(state)
-        rp = reference_from_msg(ref_msg)
-        if meas is None or not reference_is_finite(rp):
+        if meas is None:
             return self._publish_safe(t_ns, ControllerState.FAULT_BAD_INPUT,
-                                      'joint state or reference not finite / malformed', None)
-        rp = advance_reference(rp, (t_ns - ref_ns) * 1e-9)
+                                      'joint state not finite / malformed', None)
+        ahead = self.buffer.knots_after(t_ns, self.knots_ahead) if self.knots_ahead else None
         out = self.controller.step(t_ns * 1e-9 if not self.lockstep else self._t_s(t_ns), meas,
-                                   rp, bool(contact.contact))
+                                   rp, bool(contact.contact), ahead, t_ns)
         self._publish(t_ns, out, meas)
+        # the sample used: every step in lockstep; in real time every REFERENCE_ECHO_NS (the
+        # recorded trajectory segments hold every sample; a 1 kHz echo cost the recorder)
+        if self.lockstep or t_ns >= self._next_echo_ns:
+            self._next_echo_ns = t_ns + REFERENCE_ECHO_NS
+            ref = self._ref_msg
+            set_stamp(ref.header.stamp, t_ns)
+            reference_message(ref, rp, self.buffer.contact_expected(t_ns))
+            self.pub_ref.publish(ref)
+        return None
 
     def _t_s(self, t_ns: int) -> float:
         """Sample time as the in-process loop has it: k T (float) for integer k."""
@@ -310,6 +355,7 @@ class ImpedanceControllerNode(Node):
         cmd.brake_engage = bool(out.brake_engage)
         cmd.mode = mode
         cmd.fsm_state = int(out.fsm_state)
+        fill_command(cmd, out.law)
         self.pub_cmd.publish(cmd)
         st = self._state_msg  # every field set below (fault_reason stays empty)
         st.header.stamp.sec, st.header.stamp.nanosec = sec, nsec
@@ -335,8 +381,10 @@ class ImpedanceControllerNode(Node):
         self.last_brake = cmd.brake_engage
 
     def _publish_safe(self, t_ns: int, code: int, reason: str, _unused: Any) -> None:
+        """A command without a law: the device goes passive (see the module docstring)."""
         brake = {'release': False, 'engage': True, 'hold': self.last_brake}[self.fault_brake]
         cmd = self._cmd_msg
+        clear_law(cmd)
         sec, nsec = divmod(t_ns, 1_000_000_000)
         cmd.header.stamp.sec, cmd.header.stamp.nanosec = sec, nsec
         cmd.motor_torque = 0.0

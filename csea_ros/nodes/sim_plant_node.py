@@ -25,16 +25,19 @@ Clock modes (``clock_mode``, read-only):
   While a recorder publishes its progress (``recorder/progress``, the sim time it has
   written) the plant does not run more than ``max_recorder_lag_s`` (1 s) ahead of it: the
   recorder's reliable keep-last queues could otherwise overflow in a long run.
+* both modes: the command is a law (csea_msgs/ActuatorCommand), evaluated here every period
+  with the same function the in-process loop and the controller use.
 * ``realtime``: a loop thread at the control rate on the monotonic clock (stand-in for
   hardware; absolute deadlines, no burst after a stall), started once
   ``wait_for`` holds (like lockstep).  Each tick advances the plant by the wall time since the
   previous tick (:class:`~csea_ros.hardware.plant_shaft.PlantShaft` with a clock, in period-sized
   chunks, a gap capped at 50 ms: a late tick holds the command longer, as on the bench, and
-  the plant keeps time with the reference) with the newest command; a command older than
-  ``command_timeout_s`` of the loop's running time (a freeze of this process itself does not
-  age it: :class:`~csea_ros.nodes.timing.InputAge`) or none is replaced by the safe state:
-  zero torque, brake released (the specimen's brake is energised = locked and releases on
-  power loss, so this is what a dead controller gets).  Stamps are the node's clock.  ``imu``
+  the plant keeps time with the reference) with the torque of the last tick; then it measures,
+  publishes and evaluates the newest command's law on that measurement at its age
+  (:class:`~csea_ros.model.device_law.LawEvaluator`): past the law's horizon, or after a
+  command without a law or a malformed one, the plant goes passive (stiffness and feed-forward
+  ramp out, damping stays; the brake locks only near its setpoint and slow, and a brake that
+  holds stays while the last plan said stance).  Stamps are the node's clock.  ``imu``
   goes out at ``imu_rate_hz`` (50 Hz, the Razor's rate) and ``ground_contact`` when it
   changes plus every ``realtime_contact_heartbeat_s`` (the controller bounds the contact's age
   by its ``max_contact_age_s``).  Timing figures (period jitter, missed periods,
@@ -64,7 +67,6 @@ gets the newest):
 from __future__ import annotations
 
 import json
-import math
 import sys
 import threading
 import time
@@ -82,13 +84,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from ..hardware.plant_shaft import PlantShaft
 from ..model.params import ParameterError
 from ..model.plant_io import GROUND_TRUTH_FIELDS, axis_angle_quaternion, measured_efforts
-from ..model.simulation import (
-    PLANT_SAFE_BRAKE_ENGAGE,
-    PLANT_SAFE_TORQUE_NM,
-    RunSetup,
-    diverged,
-    prepare_run,
-)
+from ..model.simulation import RunSetup, diverged, prepare_run
 from .common import (
     LOCKSTEP_DEPTH,
     READY_PREFIX,
@@ -107,7 +103,8 @@ from .common import (
     stamp_ns,
     system_specs,
 )
-from .timing import InputAge, timing_stats
+from .law_msgs import law_from_command
+from .timing import timing_stats
 
 NODE_NAME = 'sim_plant'
 
@@ -142,8 +139,6 @@ class SimPlantNode(Node):
         self.declare_parameter('start_timeout_s', 30.0, _desc('give up waiting to start (s)', d))
         self.declare_parameter('resend_after_s', 1.0, _desc(
             'lockstep: publish a sample again when its command has not come (wall s)', d))
-        self.declare_parameter('command_timeout_s', 0.005, _desc(
-            'realtime: an older command is replaced by zero torque, brake released (s)', d))
         self.declare_parameter('publish_ground_truth', True, _desc(
             'publish sim/ground_truth', b))
         self.declare_parameter('stats_path', '', _desc(
@@ -168,12 +163,11 @@ class SimPlantNode(Node):
         if mode not in ('lockstep', 'realtime'):
             raise ParameterError(f"clock_mode: expected 'lockstep' or 'realtime', got {mode!r}")
         self.lockstep = mode == 'lockstep'
-        for name in ('start_settle_s', 'start_timeout_s', 'resend_after_s', 'command_timeout_s',
+        for name in ('start_settle_s', 'start_timeout_s', 'resend_after_s',
                      'linger_s', 'imu_rate_hz', 'realtime_contact_heartbeat_s',
                      'max_recorder_lag_s'):
             require_nonnegative(name, self.get_parameter(name).value)
         self.linger_s = float(self.get_parameter('linger_s').value)
-        self.command_timeout_s = float(self.get_parameter('command_timeout_s').value)
         self.wait_for = parse_conditions(list(self.get_parameter('wait_for').value or []),
                                          ('pub', 'sub', 'node'))
 
@@ -188,6 +182,12 @@ class SimPlantNode(Node):
         self.stiffness = sc.params.actuator.stiffness_nm_per_rad
         self.plant = self.setup.make_plant()
         self.sensors = self.setup.make_sensors()
+        # the device side of the command: the law evaluated every period on the freshest
+        # measurement, its passive fallback and brake guard (csea_ros.model.device_law)
+        self.device = self.setup.make_device()
+        self._pending: tuple | None = None  # real time: (law, stamp) handed to the loop thread
+        self._applied_brake = self.setup.starts_locked
+        self._bad_commands = 0
         self.k = 0
         self.applied = 0.0
         self.finished = False
@@ -243,9 +243,6 @@ class SimPlantNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # realtime bookkeeping
         self._cmd: ActuatorCommand | None = None
-        # realtime: the command's age in the loop's running time (a freeze of this process is
-        # the bench's host freezing: the drive holds its setpoint, the controller is not silent)
-        self._cmd_age = InputAge(self.period_s, max_credit_s=self.command_timeout_s)
         self._tick_wall: list[int] = []
         self._latency_ns: list[int] = []
         self._state_stamps: dict[int, int] = {}
@@ -395,16 +392,19 @@ class SimPlantNode(Node):
         if self.lockstep:
             self._lockstep_command(msg)
         else:
-            self._cmd = msg
-            self._cmd_age.arrived(time.monotonic())
+            # one assignment: the loop thread takes the pair whole
+            self._pending = (self._law(msg), stamp_ns(msg.header.stamp))
             self._latency_ns.append(self._now_ns() - stamp_ns(msg.header.stamp))
 
     def _lockstep_command(self, msg: ActuatorCommand) -> None:
         if not self._started or self.finished or stamp_ns(msg.header.stamp) != \
                 self.k * self.period_ns:
             return
-        torque, brake = self._safe(msg)
         k = self.k
+        stamp = k * self.period_ns
+        self.device.command(self._law(msg), stamp)
+        out = self.device.step(stamp, *self._measured)
+        torque, brake = out.torque_nm, out.brake_engage
         self.plant.advance(self.period_s, torque, brake, self._load_seq[k],
                            self._load_seq[k + 1])
         self.applied = torque
@@ -445,13 +445,16 @@ class SimPlantNode(Node):
             return time.time_ns()
         return self.get_clock().now().nanoseconds
 
-    @staticmethod
-    def _safe(msg: ActuatorCommand | None) -> tuple[float, bool]:
-        """The command to apply: the plant's safe command (zero torque, brake released) for
-        none or a bad one."""
-        if msg is None or not math.isfinite(msg.motor_torque):
-            return PLANT_SAFE_TORQUE_NM, PLANT_SAFE_BRAKE_ENGAGE
-        return float(msg.motor_torque), bool(msg.brake_engage)
+    def _law(self, msg: ActuatorCommand) -> Any:
+        """The command's law; None (the device goes passive) for a command without one or a bad
+        one (reported)."""
+        try:
+            return law_from_command(msg)
+        except ValueError as exc:
+            self._bad_commands += 1
+            self.get_logger().error(f'actuator_command rejected ({exc}): passive',
+                                    throttle_duration_sec=1.0)
+            return None
 
     # -- real time ----------------------------------------------------------------------------
     def _realtime_loop(self) -> None:
@@ -481,17 +484,11 @@ class SimPlantNode(Node):
             return
         wall = time.monotonic_ns()
         self._tick_wall.append(wall)
-        now = self._now_ns()
-        t = wall * 1e-9
-        self._cmd_age.loop_tick(t)
         if self.k > 0:
-            age = self._cmd_age.age(t)
-            cmd = self._cmd if age is not None and age <= self.command_timeout_s else None
-            torque, brake = self._safe(cmd)
-            # the wall time since the last tick (a late tick holds the command longer, as on
-            # the bench; capped): the plant keeps time with the reference and the controller
-            self.shaft.advance(torque, brake, self.period_s)
-            self.applied = torque
+            # the wall time since the last tick with the torque of the last tick (a late tick
+            # holds it longer, as on the bench; capped): the plant keeps time with the
+            # reference and the controller
+            self.shaft.advance(self.applied, self._applied_brake, self.period_s)
             if self.shaft.time_s >= self._duration_s - 0.5 * self.period_s or \
                     diverged(self.plant.state):
                 self._loop_wall = time.monotonic() - self._loop_start
@@ -499,7 +496,13 @@ class SimPlantNode(Node):
                 return
         self._rt_index = min(int(round(self.shaft.time_s / self.period_s)), self.setup.steps)
         measured = self.sensors.measure(self.plant.state)
+        now = self._now_ns()
         self._publish_sample(now, measured)
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            self.device.command(*pending)
+        out = self.device.step(now, *measured)
+        self.applied, self._applied_brake = out.torque_nm, out.brake_engage
         self.k += 1
 
     def close(self) -> None:

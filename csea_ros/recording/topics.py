@@ -11,6 +11,7 @@ TOPIC_TYPES: dict[str, str] = {
     'imu': 'sensor_msgs/msg/Imu',
     'ground_contact': 'csea_msgs/msg/GroundContact',
     'reference': 'csea_msgs/msg/KneeReference',
+    'reference_trajectory': 'csea_msgs/msg/KneeReferenceTrajectory',
     'gait_phase': 'csea_msgs/msg/GaitPhase',
     'actuator_command': 'csea_msgs/msg/ActuatorCommand',
     'controller_state': 'csea_msgs/msg/ControllerState',
@@ -22,6 +23,7 @@ TOPIC_TYPES: dict[str, str] = {
 }
 
 # What a csea-run recording holds (the evaluation columns are built from these).
-RUN_TOPICS: tuple[str, ...] = ('joint_states', 'imu', 'ground_contact', 'reference', 'gait_phase',
+RUN_TOPICS: tuple[str, ...] = ('joint_states', 'imu', 'ground_contact', 'reference',
+                               'reference_trajectory', 'gait_phase',
                                'actuator_command', 'controller_state', 'sim/ground_truth',
                                '/clock')

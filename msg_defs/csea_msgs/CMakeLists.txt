@@ -9,6 +9,7 @@ find_package(std_msgs REQUIRED)
 set(msg_files
   "msg/GaitPhase.msg"
   "msg/KneeReference.msg"
+  "msg/KneeReferenceTrajectory.msg"
   "msg/ActuatorCommand.msg"
   "msg/ControllerState.msg"
   "msg/GroundContact.msg"

@@ -164,3 +164,54 @@ def test_plant_rejects_non_finite_input():
     plant.reset(0.0, 0.0, 0.0, 0.0)
     with pytest.raises(ValueError):
         plant.advance(1e-3, float('nan'), False, 0.0, 0.0)
+
+
+def test_gait_knee_meets_its_end_stop_and_the_spring_takes_the_difference():
+    """Massless leg at the flexion stop: th_ext = (k_s th_a + k_stop lim - tau) / (k_s + k_stop)
+    and the actuator feels k_s (th_a - th_ext), not the gait torque; inside the range Eq 4.5."""
+    p, plant = _gait_plant()
+    ld = p.load
+    k_s, k_stop, lim = 296.0, ld.stop_stiffness_nm_per_rad, ld.knee_max_rad
+    plant.reset(1.0, 0.0, 0.0, 0.0, load_torque=10.0)
+    assert plant.state.knee_angle == pytest.approx(1.0 - 10.0 / k_s)  # inside: Eq 4.5
+    plant.reset(lim + 0.5, 0.0, 0.0, 0.0, load_torque=10.0)
+    knee = (k_s * (lim + 0.5) + k_stop * lim - 10.0) / (k_s + k_stop)
+    assert plant.state.knee_angle == pytest.approx(knee)
+    assert lim < plant.state.knee_angle < lim + 0.03  # the stop holds the knee
+    assert plant.gait_spring_torque(lim + 0.5, 10.0) == pytest.approx(k_s * (lim + 0.5 - knee))
+
+
+def test_an_actuator_thrown_by_the_gait_torque_leaves_the_knee_inside_its_stops():
+    """Zero motor torque against 40 N m of imposed torque for 1 s (what a dead controller gave
+    before the passive fallback): the actuator runs into the stop and bounces (the massless leg
+    has no damping of its own), but the knee never passes its stop by more than
+    k_s / (k_s + k_stop) of the actuator's overrun."""
+    p, plant = _gait_plant()
+    lim, k_s, k_stop = p.load.knee_max_rad, 296.0, p.load.stop_stiffness_nm_per_rad
+    plant.reset(0.3, 0.0, 0.0, 0.0, load_torque=-40.0)
+    worst_overrun, worst_knee = 0.0, -math.inf
+    for _ in range(1000):
+        plant.advance(1e-3, 0.0, False, -40.0, -40.0)
+        s = plant.state
+        worst_overrun = max(worst_overrun, s.actuator_angle - lim)
+        worst_knee = max(worst_knee, s.knee_angle)
+    assert worst_overrun > 0.1  # thrown past the knee's range
+    assert worst_knee < lim + (worst_overrun + 40.0 / k_s) * k_s / (k_s + k_stop) + 1e-9
+    assert worst_knee < lim + math.radians(5.0)  # against 225 deg without stops
+
+
+def test_pendulum_stop_is_a_damped_spring_that_never_pulls():
+    p = load_system_params(config_dir() / 'params' / 'test_bench.yaml')
+    plant = Plant(p, 4)
+    lim = p.load.knee_max_rad
+    assert plant.stop_torque(lim - 0.1, 5.0) == 0.0
+    assert plant.stop_torque(lim + 0.01, 0.0) == pytest.approx(-5000.0 * 0.01)
+    assert plant.stop_torque(lim + 0.01, -10.0) == 0.0  # leaving fast: no pull back into it
+    assert plant.stop_torque(-lim - 0.01, 0.0) == pytest.approx(5000.0 * 0.01)
+    # a pendulum released above the stop comes back inside it and stays bounded
+    plant.reset(0.0, 0.0, lim + 0.05, 0.0)
+    peak = 0.0
+    for _ in range(2000):
+        plant.advance(1e-3, 0.0, False, 0.0, 0.0)
+        peak = max(peak, plant.state.knee_angle)
+    assert peak <= lim + 0.05 + 1e-9 and plant.state.knee_angle < lim

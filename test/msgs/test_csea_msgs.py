@@ -23,6 +23,7 @@ PREFIX = Path(sys.prefix)
 MSG_NAMES = [
     'GaitPhase',
     'KneeReference',
+    'KneeReferenceTrajectory',
     'ActuatorCommand',
     'ControllerState',
     'GroundContact',
@@ -54,12 +55,34 @@ EXPECTED_FIELDS = {
         'cycle_period_s': 'double',
         'ground_contact_expected': 'boolean',
     },
+    'KneeReferenceTrajectory': {
+        'header': 'std_msgs/Header',
+        'sample_period_s': 'double',
+        'cycle_period_s': 'double',
+        **{f: 'sequence<double>' for f in (
+            'knee_angle', 'knee_velocity', 'knee_acceleration', 'knee_torque',
+            'knee_torque_rate', 'knee_torque_accel', 'actuator_angle', 'actuator_velocity',
+            'actuator_acceleration', 'progress')},
+        'ground_contact_expected': 'sequence<boolean>',
+    },
     'ActuatorCommand': {
         'header': 'std_msgs/Header',
         'motor_torque': 'double',
         'brake_engage': 'boolean',
         'mode': 'uint8',
         'fsm_state': 'uint8',
+        'first_knot_offset_s': 'double',
+        'knot_spacing_s': 'double',
+        'setpoint_angle': 'sequence<double>',
+        'setpoint_velocity': 'sequence<double>',
+        'feedforward_torque': 'sequence<double>',
+        'knot_fsm_state': 'sequence<uint8>',
+        'stiffness': 'double[4]',
+        'damping': 'double[4]',
+        'spring_gain': 'double[4]',
+        'spring_stiffness': 'double',
+        'torque_limit': 'double',
+        'friction': 'sequence<double>',
     },
     'ControllerState': {
         'header': 'std_msgs/Header',
@@ -126,6 +149,7 @@ EXPECTED_CONSTANTS = {
         'MODE_ZERO_TORQUE': 4,
     },
     'KneeReference': {},
+    'KneeReferenceTrajectory': {},
     'GroundContact': {},
 }
 
@@ -160,6 +184,14 @@ def _filled(cls, seed=1):
             value = True
         elif ftype == 'string':
             value = f'text {k} \u00b5'
+        elif ftype == 'sequence<double>':
+            value = [0.25 * k, -0.5 * k, 1e-3 * k]
+        elif ftype == 'double[4]':
+            value = [0.5 * k, 1.0, 2.0, 3.0 + k]
+        elif ftype == 'sequence<uint8>':
+            value = [1, 2, 3, k % 256]
+        elif ftype == 'sequence<boolean>':
+            value = [True, False, True]
         else:
             raise AssertionError(f'{cls.__name__}.{field}: unexpected type {ftype} in test')
         setattr(msg, field, value)
@@ -204,8 +236,11 @@ def test_serialization_round_trip(name):
     assert isinstance(data, bytes) and len(data) > 0
     back = deserialize_message(data, cls)
     assert back == msg
-    for field in cls.get_fields_and_field_types():
-        assert getattr(back, field) == getattr(msg, field), field
+    for field, ftype in cls.get_fields_and_field_types().items():
+        if ftype.startswith('sequence<') or ftype.endswith(']'):
+            assert list(getattr(back, field)) == list(getattr(msg, field)), field
+        else:
+            assert getattr(back, field) == getattr(msg, field), field
 
 
 def test_reset_fault_service_round_trip():

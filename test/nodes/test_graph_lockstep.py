@@ -67,17 +67,24 @@ def test_graph_equals_in_process_simulation(runs: list[Path], scenario) -> None:
 
 
 def _payloads(path: Path) -> dict[str, list[bytes]]:
-    from mcap.reader import make_reader
+    """CDR of every message per topic, re-encoded canonically by rosbags: the DDS serializer
+    leaves the alignment padding before a sequence of float64 uninitialised (seen: 4 bytes of
+    garbage after a sequence length in one run, zeros in the other, the decoded messages
+    equal), so raw bytes would compare memory, not messages.  Every value and its order is
+    still compared bit for bit."""
+    from rosbags.highlevel import AnyReader
     out: dict[str, list[bytes]] = {}
-    with open(path, 'rb') as fh:
-        for _schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
-            out.setdefault(channel.topic, []).append(bytes(message.data))
+    with AnyReader([path]) as reader:
+        store = reader.typestore
+        for conn, _t, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            out.setdefault(conn.topic, []).append(bytes(store.serialize_cdr(msg, conn.msgtype)))
     return out
 
 
 def test_two_lockstep_runs_have_identical_messages(runs: list[Path]) -> None:
-    """Raw CDR of every message, per topic in order; only the log/publish times (the
-    recorder's receive time) and the metadata's wall-clock start differ."""
+    """Every message, per topic in order; only the log/publish times (the recorder's receive
+    time) and the metadata's wall-clock start differ."""
     a, b = _payloads(runs[0] / 'run.mcap'), _payloads(runs[1] / 'run.mcap')
     assert a.keys() == b.keys()
     for topic in a:
@@ -91,7 +98,10 @@ def test_mcap_readable_by_rosbags_and_mcap_ros2(runs: list[Path]) -> None:
     expected_counts = {'/' + t.lstrip('/'): steps for t in RECORD_TOPICS}
     # /clock every 10 ms of sim time plus the final tick (sim time reaches the duration)
     expected_counts['/clock'] = steps // 10 + 1
-    expected_counts['/reference'] = steps + 1  # one per sample, up to the duration
+    expected_counts['/reference'] = steps  # the sample the controller used, one per step
+    # a segment per /clock tick with the samples new up to 20 ahead (tick 0: 0..20), up to
+    # the duration: ticks 0, 10, .., 3880
+    expected_counts['/reference_trajectory'] = steps // 10 - 1
     expected_counts['/imu'] = steps // 20  # the IMU's own 50 Hz samples
     # gait_phase: the 100 Hz grid plus the phase changes off it (3 cycles, 3 phases each)
     grid_phase = steps // 10

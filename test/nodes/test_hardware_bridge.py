@@ -81,6 +81,11 @@ class Probe(CommandSource):
         self.inject_client = self.node.create_client(ResetFault, '/hardware_bridge/sim/inject')
         self.start()
 
+    def setpoint_angle(self) -> float:
+        """The brake's setpoint: where the actuator is now (the bridge locks only near it)."""
+        with self.lock:
+            return float(self.js[-1].position[1]) if self.js else 0.0
+
     def _on_js(self, msg: JointState) -> None:
         with self.lock:
             self.js.append(msg)

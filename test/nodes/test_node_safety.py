@@ -140,12 +140,11 @@ def test_runtime_set_parameters_validated_and_safe_state(controller) -> None:
     ok, reason = client.set(name, 150.0)
     assert ok, reason
     assert client.get(name) == 150.0
-    # no joint state at all: the watchdog holds the safe state
+    # no joint state at all: no command (the device's last law runs out by itself and the
+    # device goes passive); the state says why
     client.spin(0.5)
-    assert client.commands, 'the controller must publish the safe command on its own'
-    assert all(c.motor_torque == 0.0 and c.mode == ActuatorCommand.MODE_FAULT
-               and not c.brake_engage for c in client.commands)
-    assert client.states[-1].fault_code == ControllerState.FAULT_STALE_STATE
+    assert not client.commands, 'a command without a fresh joint state would answer nothing'
+    assert client.states and client.states[-1].fault_code == ControllerState.FAULT_STALE_STATE
     # fresh joint state and contact but no reference: still zero torque, reference fault
     client.commands.clear()
     client.states.clear()
@@ -160,7 +159,9 @@ def test_runtime_set_parameters_validated_and_safe_state(controller) -> None:
         client.pub_js.publish(js)
         client.spin(0.01)
     client.spin(0.2)
-    assert client.commands and all(c.motor_torque == 0.0 for c in client.commands)
+    # commands without a law: the device goes passive (csea_ros.model.device_law)
+    assert client.commands and all(c.motor_torque == 0.0 and c.mode == ActuatorCommand.MODE_FAULT
+                                   and len(c.setpoint_angle) == 0 for c in client.commands)
     codes = {s.fault_code for s in client.states}
     assert ControllerState.FAULT_STALE_REFERENCE in codes
     assert proc.poll() is None

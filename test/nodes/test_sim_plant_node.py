@@ -15,12 +15,11 @@ from helpers_nodes import REPO, domain_id, node_env, stop
 pytestmark = [pytest.mark.ros]
 
 rclpy = pytest.importorskip('rclpy')
-from helpers_command_source import CommandSource  # noqa: E402
+from helpers_command_source import LAW_HORIZON_S, CommandSource  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from csea_ros.nodes.common import latest_only  # noqa: E402
 
-COMMAND_TIMEOUT_S = 0.3  # csea-run uses 0.1; longer here so the driver may itself stall 170 ms
 TORQUE_NM = 1.0
 
 
@@ -45,17 +44,15 @@ class Driver(CommandSource):
 
 def test_a_freeze_of_the_plant_itself_holds_the_command() -> None:
     """The plant process is stopped (SIGSTOP) for 250 ms.  The driver pauses from 100 ms before
-    the freeze to 30 ms after it: 130 ms of the plant's running time without a command, below
-    ``command_timeout_s``, but 350 ms of wall time at the first tick, above it.  Like a drive
-    whose host froze, the plant must go on applying the command (on the wall clock it would
-    apply the safe state, zero torque, until the next command arrived).  A driver that really
-    stops still gets the safe state within the timeout of running time."""
+    the freeze to 30 ms after it: 380 ms without a new command, inside the law's horizon (its
+    laws reach 0.5 s ahead).  Like a drive whose host froze, the plant must go on applying the
+    command's law, at full weight.  A driver that really stops: past the horizon the plant
+    goes passive, and the driver's laws carry no damping, so the torque is then 0."""
     domain = domain_id()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     cmd = [sys.executable, '-m', 'csea_ros.nodes.sim_plant_node', '--ros-args', '--params-file',
            str(REPO / 'config' / 'nodes' / 'sim_plant.yaml'), '-p', 'clock_mode:=realtime',
-           '-p', 'use_sim_time:=false', '-p', f'command_timeout_s:={COMMAND_TIMEOUT_S}',
-           '-p', 'start_settle_s:=0.2']
+           '-p', 'use_sim_time:=false', '-p', 'start_settle_s:=0.2']
     proc = subprocess.Popen(cmd, env=node_env(domain), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True,
                             cwd=REPO)
@@ -81,7 +78,7 @@ def test_a_freeze_of_the_plant_itself_holds_the_command() -> None:
         assert all(a == TORQUE_NM for a in during), sorted(set(during))
         t1 = time.monotonic()
         driver.sending = False  # the driver really goes silent
-        time.sleep(COMMAND_TIMEOUT_S + 0.3)
+        time.sleep(LAW_HORIZON_S + 0.1 + 0.3)  # horizon, the fallback ramp, slack
         after = driver.since(t1)
         assert after[-1] == 0.0 and after[0] == TORQUE_NM, (after[0], after[-1])
     finally:

@@ -1,0 +1,92 @@
+"""A stall of one process must not throw the knee: real-time ``thesis_sim`` runs through
+``csea-run`` in which a real node process is stopped (SIGSTOP of its process group, then
+SIGCONT, ``csea-run --pause``) at several gait phases.  The figures are taken on the plant's own
+time base (every ``sim/ground_truth`` sample against the recorded reference trajectory,
+:func:`csea_ros.analysis.realtime.plant_time_figures`), so an excursion during the stall shows.
+
+Tolerances, from the design (csea_ros.model.device_law) and the physics:
+
+* inside the law's horizon (0.5 s) the device keeps tracking the planned law: the plan differs
+  from the reference by < 1e-6 rad and < 0.1 N m of feed-forward (test_device_law), so the knee
+  error is the unpaused run's: 0.73 deg in process, bounded here by the issue's 1.5 deg plus
+  what a stall of the plant's own loop costs (g_p, the run's largest tick overrun, capped at the
+  50 ms the plant integrates at once: the reference moves max |theta_ext,d'| g_p =
+  5.7 rad/s x g_p meanwhile).  Before the law went to the device the same protocol gave
+  30 deg for a 100 ms controller stall and 25 deg for a 50 ms reference stall.
+* past the horizon (a 1 s stall) the device goes passive: the knee stays inside its end stops,
+  no brake engages more than 2 deg from its setpoint (the guard's 0.035 rad), and the actuator
+  is within 1.5 deg of its setpoint again within one gait cycle (1.3 s) of the stall's end.
+  The device's rate limit during the recovery is asserted exactly in process
+  (test_device_law); here a stall of the plant's own loop also moves the torque in one tick,
+  so the largest step is only reported.
+"""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers_nodes import REPO, domain_id, node_env
+
+from csea_ros.model.scenario import load_scenario
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.fault]
+
+
+def _run(tmp_path: Path, cycles: int, *pauses: str) -> dict:
+    out = tmp_path / 'run'
+    cmd = [sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'thesis_sim', '--mode',
+           'realtime', '--set', f'cycles={cycles}', '--out', str(out), '--no-plot',
+           '--timeout', '120', *[a for p in pauses for a in ('--pause', p)]]
+    r = subprocess.run(cmd, env=node_env(domain_id()), capture_output=True, text=True,
+                       timeout=200, cwd=REPO)
+    print(r.stdout[-2500:], r.stderr[-2500:])
+    summary = json.loads((out / 'summary.json').read_text())
+    assert len(summary['graph']['pauses']) == sum(int(p.split(':')[2]) for p in pauses)
+    return summary
+
+
+def _plant_stall_deg(summary: dict) -> float:
+    """What the plant's own largest tick overrun costs: the reference's top knee speed times it
+    (capped at the 50 ms the plant integrates at once)."""
+    g_p = min(0.05, summary['graph']['plant_timing']['jitter_us']['max'] * 1e-6)
+    return math.degrees(KNEE_SPEED_MAX_RAD_S * g_p)
+
+
+KNEE_SPEED_MAX_RAD_S = 5.73  # max |theta_ext,d'| of the thesis gait at 1.3 s (the reference)
+
+
+def test_the_reference_knee_speed_is_the_one_the_tolerance_uses() -> None:
+    ref = load_scenario('thesis_sim').build_reference(None)
+    speed = float(np.max(np.abs(ref.evaluate(np.arange(0, 1.3, 1e-3)).knee[1])))
+    assert speed == pytest.approx(KNEE_SPEED_MAX_RAD_S, abs=0.01)
+
+
+@pytest.mark.parametrize('node, pause_s', [('impedance_controller', 0.3),
+                                           ('reference', 0.3)])
+def test_a_stall_inside_the_horizon_costs_no_tracking(tmp_path: Path, node: str,
+                                                      pause_s: float) -> None:
+    """Three stalls 1.37 s apart (stance, swing, heel strike of different cycles)."""
+    s = _run(tmp_path, 5, f'{node}:{pause_s}:3:1.37:1.0')
+    rt = s['plant_time']
+    print(json.dumps({k: v for k, v in rt.items() if k != 'pauses'}))
+    assert s['stable']
+    assert all(p['pause_s'] >= pause_s for p in s['graph']['pauses'])
+    assert rt['knee_error_max_deg'] <= 1.5 + _plant_stall_deg(s), rt
+    assert rt['brake_engage_actuator_error_max_deg'] < 2.0
+
+
+def test_a_stall_past_the_horizon_falls_back_passively_and_recovers(tmp_path: Path) -> None:
+    sc = load_scenario('thesis_sim')
+    s = _run(tmp_path, 6, 'impedance_controller:1.0:2:2.7:1.0')
+    rt = s['plant_time']
+    print(json.dumps(rt))
+    lo, hi = (math.degrees(sc.params.load.knee_min_rad), math.degrees(sc.params.load.knee_max_rad))
+    assert lo < rt['knee_angle_range_deg'][0] and rt['knee_angle_range_deg'][1] < hi
+    assert rt['brake_engage_actuator_error_max_deg'] < 2.0
+    for p in rt['pauses']:
+        assert p['recovery_s'] is not None and p['recovery_s'] <= 1.3, p
