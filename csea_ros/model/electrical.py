@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import SystemParams
+from .params import DrivetrainParams, MotorParams, SystemParams
 
 
 @dataclass(frozen=True)
@@ -35,25 +35,40 @@ class PowerSeries:
     total_w: np.ndarray  # motor_w + brake_w
 
 
-def power_series(params: SystemParams, torque_nm: np.ndarray, velocity_rad_per_s: np.ndarray,
-                 brake_engaged: np.ndarray) -> PowerSeries:
-    m = params.motor
-    i_g = params.actuator.gear_ratio
+def supply_power(motor: MotorParams, drivetrain: DrivetrainParams,
+                 gear_ratio: float | np.ndarray, torque_nm: np.ndarray,
+                 velocity_rad_per_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(current A, voltage V, power drawn from the supply W, signed) of Eq 4.13-4.19.
+
+    Every argument broadcasts, so a design study can evaluate a whole grid of gear ratios at once
+    (``gear_ratio`` of shape (G, 1) against torques of shape (G, N)); :func:`power_series` is this
+    function for one parameter set.
+    """
+    i_g = np.asarray(gear_ratio, dtype=float)
     tau = np.asarray(torque_nm, dtype=float)
     vel = np.asarray(velocity_rad_per_s, dtype=float)
     tau_m = tau / i_g
     vel_m = vel * i_g
-    current = (tau_m + m.viscous_damping_nm_s_per_rad * vel_m) / m.torque_constant_nm_per_a
-    voltage = m.terminal_resistance_ohm * current + vel_m / m.speed_constant_rad_per_s_per_v
+    current = (tau_m + motor.viscous_damping_nm_s_per_rad * vel_m) / motor.torque_constant_nm_per_a
+    voltage = motor.terminal_resistance_ohm * current + vel_m / motor.speed_constant_rad_per_s_per_v
     p_el = voltage * current
     p_mech = tau * vel
-    eta = m.max_efficiency
+    eta = motor.max_efficiency
     p_el = np.where(p_mech > 0, np.maximum(p_el, p_mech / eta), p_el)
     p_el = np.where(p_mech < 0, np.maximum(p_el, eta * p_mech), p_el)
-    chain = params.drivetrain.product
+    chain = drivetrain.product
     p_supply = np.where(p_el > 0, p_el / chain, p_el * chain)
+    return current, voltage, p_supply
+
+
+def power_series(params: SystemParams, torque_nm: np.ndarray, velocity_rad_per_s: np.ndarray,
+                 brake_engaged: np.ndarray) -> PowerSeries:
+    tau = np.asarray(torque_nm, dtype=float)
+    vel = np.asarray(velocity_rad_per_s, dtype=float)
+    current, voltage, p_supply = supply_power(params.motor, params.drivetrain,
+                                              params.actuator.gear_ratio, tau, vel)
     brake = np.where(np.asarray(brake_engaged, dtype=bool), params.actuator.brake.power_w, 0.0)
-    return PowerSeries(current, voltage, p_mech, p_supply, brake, p_supply + brake)
+    return PowerSeries(current, voltage, tau * vel, p_supply, brake, p_supply + brake)
 
 
 def energy(power_w: np.ndarray, dt_s: float | np.ndarray, recuperation: bool) -> float:

@@ -153,6 +153,16 @@ class ZeroTorque:
 
 # -- the reference ----------------------------------------------------------------------------
 
+def actuator_trajectory(knee: np.ndarray, torque: np.ndarray,
+                        stiffness_nm_per_rad: float | np.ndarray) -> np.ndarray:
+    """theta_a = theta_ext + tau_ext / k_s and its derivatives (Eq 4.5, 4.6; Eq 6.24).
+
+    ``knee`` and ``torque`` hold matching derivative orders along axis 0; the stiffness
+    broadcasts against the trailing axes (a design study passes a column of stiffnesses).
+    """
+    return knee + torque / stiffness_nm_per_rad
+
+
 @dataclass(frozen=True)
 class ReferenceSamples:
     """Reference at one or many times; every field has the shape of ``t_s``."""
@@ -180,7 +190,7 @@ class Reference:
         t = np.asarray(t_s, dtype=float)
         knee = self.trajectory.derivatives(t, 4)
         torque = self.torque_model.derivatives(t, knee)
-        actuator = knee[:3] + torque / self.stiffness_nm_per_rad  # Eq 6.24 and derivatives
+        actuator = actuator_trajectory(knee[:3], torque, self.stiffness_nm_per_rad)
         period = self.trajectory.period_s()
         if self.trajectory.periodic:
             cycles = np.floor(t / period)
