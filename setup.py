@@ -29,6 +29,7 @@ EXECUTABLES = {
     'analyze': 'csea_ros.analysis.cli:main',
     'csea-analyze': 'csea_ros.analysis.cli:main',
     'replay': 'csea_ros.analysis.replay_node:main',
+    'csea-design': 'csea_ros.cli.design:main',
 }
 
 
