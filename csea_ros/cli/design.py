@@ -52,7 +52,8 @@ def main(argv: list[str] | None = None) -> int:
             rest = [m for m in catalogue.motors if m.key != args.motor]
             catalogue = dataclasses.replace(catalogue, motors=tuple(chosen + rest))
         gait = load_design_gait(args.gait, args.recorded_mass_kg)
-        t_gc = args.cycle_time_s or gait.cycle_period_s or 1.3
+        t_gc = (args.cycle_time_s if args.cycle_time_s is not None
+                else gait.cycle_period_s or 1.3)
         cfg = StudyConfig(subject_mass_kg=args.mass_kg, cycle_period_s=t_gc,
                           locked_stiffness_nm_per_rad=args.locked_k_s,
                           maps=not args.no_maps).validate()
