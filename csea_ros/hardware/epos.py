@@ -12,7 +12,9 @@ mode and current limits are written AND read back:
 1. connect, NMT enter pre-operational (0x000 [0x80, id]);
 2. device type 0x1000 must be a DSP-402 drive;
 3. heartbeat: drive producer 0x1017, master producer (COB-ID 0x700 + master id) and the drive's
-   consumer 0x1016 sub 1 watching the master; wait for the first drive heartbeat;
+   consumer 0x1016 sub 1 watching the master; wait for the first drive heartbeat.  The master
+   heartbeat is sent from the caller's thread (:meth:`EposDriver.keep_alive`, also called by
+   ``cycle()`` and every SDO transfer), never by a timer, so a hung loop stops it;
 4. fault reset: controlword 0x0000 then 0x0080 (rising edge of bit 7), statusword must leave FAULT;
 5. modes of operation 0x6060 = -3 (current), read back 0x6061; motor data 0x6410 sub 1/2;
    encoder lines 0x2210 sub 1; digital output mask 0x2078 sub 2 and state sub 1; setpoint 0;
@@ -261,7 +263,9 @@ class EposDriver:
         self._expected_nmt_since_s = 0.0
         self._reachable = True
         self._tpdo_callbacks_added = False
-        self._master_hb: canopen.network.PeriodicMessageTask | None = None
+        # master heartbeat: sent from the caller's thread (keep_alive), never by a timer
+        self._master_hb_on = False
+        self._master_hb_next_s = 0.0
         self._monitor: threading.Thread | None = None
         self._stop = threading.Event()
         self._wake = threading.Event()
@@ -353,6 +357,7 @@ class EposDriver:
         if self.node is None:
             raise EposStateError('not connected')
         var = self._var(index, subindex)
+        self.keep_alive()
         try:
             data = self.node.sdo.upload(index, subindex)
         except SdoAbortedError as exc:
@@ -369,6 +374,7 @@ class EposDriver:
         if self.node is None:
             raise EposStateError('not connected')
         var = self._var(index, subindex)
+        self.keep_alive()
         try:
             self.node.sdo.download(index, subindex, var.encode_raw(value))
         except SdoAbortedError as exc:
@@ -452,6 +458,7 @@ class EposDriver:
                 raise EposStateError('no heartbeat from the drive within '
                                      f'{cfg.heartbeat_consumer_time_s:.3f} s')
             time.sleep(0.002)
+            self.keep_alive()
         self._set_expected_nmt(_NMT_STATE_CODES['PRE-OPERATIONAL'])
         self.fault_reset_drive()
         # mode, limits, encoder, outputs
@@ -566,17 +573,36 @@ class EposDriver:
             self._missed_feedback = 0
 
     # ------------------------------------------------------------------ heartbeat
+    def keep_alive(self) -> None:
+        """Send the master heartbeat if one is due.  Call it from the control loop every
+        period (``cycle()`` and every SDO transfer call it too).
+
+        The heartbeat is deliberately NOT a timer: ``network.send_periodic`` on socketcan hands
+        the frame to the kernel's broadcast manager, which keeps sending while Python hangs,
+        and the drive would go on applying the last 0x2030 setpoint.  Sent from the loop, a
+        stalled loop silences the heartbeat and the drive's consumer (0x1016) switches the
+        power stage off within the consumer time.
+        """
+        if not self._master_hb_on or self.network is None:
+            return
+        now = time.monotonic()
+        if now < self._master_hb_next_s:
+            return
+        period = self.config.heartbeat_period_s
+        # a late call does not queue a burst: the next one is one period after this one
+        self._master_hb_next_s = max(self._master_hb_next_s + period, now + 0.5 * period)
+        try:
+            self.network.send_message(0x700 + self.config.master_node_id, bytes([5]))
+        except can.CanError as exc:  # bus gone: the drive's consumer will act
+            logger.warning('EPOS %d: master heartbeat not sent: %s', self.config.node_id, exc)
+
     def _start_master_heartbeat(self) -> None:
-        assert self.network is not None
-        self._stop_master_heartbeat()
-        self._master_hb = self.network.send_periodic(
-            0x700 + self.config.master_node_id, bytes([5]), self.config.heartbeat_period_s
-        )
+        self._master_hb_on = True
+        self._master_hb_next_s = 0.0
+        self.keep_alive()
 
     def _stop_master_heartbeat(self) -> None:
-        if self._master_hb is not None:
-            self._master_hb.stop()
-            self._master_hb = None
+        self._master_hb_on = False
 
     def _on_heartbeat(self, nmt_state: int) -> None:
         self._hb_last_s = time.monotonic()
@@ -655,6 +681,7 @@ class EposDriver:
             raise EposStateError('drive not enabled: call bring_up() / enable() first')
         limit = int(self.scaling.output_current_limit_ma)
         setpoint = max(-limit, min(limit, int(current_ma)))
+        self.keep_alive()
         with self._io_lock:
             with self._fb_cond:
                 seen = list(self._tpdo_count)

@@ -834,6 +834,7 @@ class HardwareBridgeNode(Node):
         assert drive is not None and imu is not None and brake is not None
         self._tick_wall.append(time.monotonic_ns())
         self._ticks += 1
+        drive.keep_alive()  # master heartbeat from this loop: a hung loop lets the drive time out
         imu.poll()
         now = time.monotonic()
         self._cmd_age.loop_tick(now)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 import time
 
 import pytest
@@ -211,16 +212,41 @@ def test_drive_heartbeat_loss_detected_within_consumer_time(
     assert 0x8130 in sim.emcys_sent
 
 
-def test_master_heartbeat_loss_faults_drive(driver: EposDriver, sim: SimEpos) -> None:
+def test_hung_control_loop_switches_the_drive_off(driver: EposDriver, sim: SimEpos,
+                                                  config: EposConfig) -> None:
+    """The loop stops cycling while the process (and every other thread) lives: the master
+    heartbeat must stop with it, so the drive's consumer 0x1016 zeroes the current."""
     driver.bring_up()
-    driver.cycle(1.0)
-    # DS-301: the drive's consumer starts monitoring with the first heartbeat it receives
-    assert wait_for(lambda: sim._hb_consumer is not None and sim._hb_consumer[0] is not None)
-    driver._stop_master_heartbeat()  # the master "hangs"
-    assert wait_for(lambda: driver.fault is not None, 1.0)
-    assert driver.fault is not None and driver.fault.code == 0x8130
-    assert 'heartbeat' in driver.fault.name
-    assert sim.state is DriveState.FAULT and sim.current_actual_ma == 0
+    hang, release = threading.Event(), threading.Event()
+    stopped_at_s: list[float] = []
+
+    def control_loop() -> None:
+        while not hang.is_set():
+            driver.cycle(1.0)
+            time.sleep(0.001)
+        stopped_at_s.append(time.monotonic())
+        release.wait(5.0)  # hung, not dead
+
+    loop = threading.Thread(target=control_loop, daemon=True)
+    loop.start()
+    try:
+        # cycling alone keeps the drive up for longer than the consumer time
+        time.sleep(2 * config.heartbeat_consumer_time_s)
+        assert sim.state is DriveState.OPERATION_ENABLED and sim.current_actual_ma > 0
+        hang.set()
+        assert wait_for(lambda: bool(stopped_at_s), 1.0)
+        assert wait_for(lambda: sim.current_actual_ma == 0,
+                        config.heartbeat_consumer_time_s + 1.0)
+        off_after_s = time.monotonic() - stopped_at_s[0]
+    finally:
+        release.set()
+        loop.join(2.0)
+    # the last heartbeat left at most one period before the loop stopped; the sim's consumer
+    # checks every 2 ms; 0.15 s for the shared machine's scheduling stalls
+    consumer_s = config.heartbeat_consumer_time_s
+    assert consumer_s - config.heartbeat_period_s - 0.01 < off_after_s < consumer_s + 0.15
+    assert sim.state is DriveState.FAULT and 0x8130 in sim.emcys_sent
+    assert wait_for(lambda: driver.fault is not None and driver.fault.code == 0x8130, 1.0)
 
 
 def test_sdo_abort_is_a_clear_error_and_safe_state(driver: EposDriver, sim: SimEpos) -> None:
