@@ -11,7 +11,7 @@
       node_id: 1                    # EPOS DIP-switch node id (set on the drive; check before power-up)
       master_node_id: 127           # our heartbeat COB-ID 0x77F (any id not used on the bus)
       heartbeat_period_s: 0.02      # 0x1017 producer time 20 ms (csea_ros.hardware.epos default)
-      feedback_timeout_s: 0.0008    # TPDOs must answer a SYNC within the 1 ms period
+      feedback_timeout_s: 0.003     # >= FeedbackBudget total 2.8 ms at 1 Mbit (hardware/README.md); 0.8 ms was below it
       max_missed_feedback: 3        # 3 ms without feedback -> drive fault (EposConfig default)
       sdo_timeout_s: 0.3            # SDO configuration only (facts: ~15 ms between SDOs reported)
       state_timeout_s: 0.3          # DSP-402 transitions, checked on the statusword

@@ -51,6 +51,7 @@ from us faults through its own consumer 0x1016 and switches its power stage off.
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import threading
@@ -64,6 +65,7 @@ from canopen.objectdictionary import ODVariable
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from csea_ros.hardware import epos_od as eod
+from csea_ros.hardware.can_timing import FeedbackBudget
 from csea_ros.hardware.epos_od import DriveState
 from csea_ros.hardware.units import DriveScaling
 
@@ -132,8 +134,9 @@ class DriveFault:
 class DriveFeedback:
     """One cycle's feedback, raw drive units and SI at the gear output.
 
-    ``fresh`` is False when the TPDOs answering this cycle's SYNC did not arrive in time; the
-    values are then the last ones received (``stamp_s`` tells their age, monotonic clock).
+    ``fresh`` is True only when TPDO1 and TPDO2 both answer THIS cycle's SYNC.  Otherwise the
+    values are the newest complete pair that answered one earlier SYNC (``sync_seq`` says which;
+    ``stamp_s`` is when that SYNC was sent, monotonic clock), never a mix of two SYNCs.
     """
 
     stamp_s: float
@@ -148,6 +151,7 @@ class DriveFeedback:
     actuator_velocity_rad_s: float
     motor_torque_nm: float
     current_limit_active: bool
+    sync_seq: int = -1
 
 
 @dataclass(frozen=True)
@@ -165,7 +169,13 @@ class EposConfig:
         heartbeat_consumer_time_s: loss detection time on both sides (0x1016, master monitor).
         sdo_timeout_s: SDO response timeout.
         state_timeout_s: timeout of each controlword transition.
-        feedback_timeout_s: how long :meth:`EposDriver.cycle` waits for the TPDOs.
+        feedback_timeout_s: how long :meth:`EposDriver.cycle` waits for the TPDOs; None = the
+            ``feedback_budget`` total.  Below the budget's bus time it is refused.
+        feedback_budget: bus, drive and host timing of one SYNC round trip
+            (:class:`~.can_timing.FeedbackBudget`).
+        tpdo_lost_after_s: a TPDO still missing this long after its SYNC counts as lost (so
+            later frames are matched to later SYNCs); must exceed any real TPDO latency.
+            None = max(20 ms, 2 x feedback_timeout_s).
         max_missed_feedback: consecutive cycles without fresh feedback before a fault.
         digital_output_mask: 0x2078 sub 2, outputs the master may change (A..D = 0xF000).
         map_output_readback: map 0x2078 sub 1 into TPDO2 to confirm the outputs every cycle.
@@ -182,7 +192,9 @@ class EposConfig:
     heartbeat_consumer_time_s: float = 0.1
     sdo_timeout_s: float = 0.3
     state_timeout_s: float = 0.3
-    feedback_timeout_s: float = 0.05
+    feedback_timeout_s: float | None = None
+    feedback_budget: FeedbackBudget | None = None
+    tpdo_lost_after_s: float | None = None
     max_missed_feedback: int = 3
     digital_output_mask: int = 0xF000
     map_output_readback: bool = True
@@ -197,8 +209,17 @@ class EposConfig:
                 raise ValueError(f'EposConfig.{name} must be in 1..127, got {value!r}')
         if self.node_id == self.master_node_id:
             raise ValueError('EposConfig.master_node_id must differ from node_id')
+        if self.feedback_budget is None:
+            object.__setattr__(self, 'feedback_budget', FeedbackBudget(
+                bitrate=self.bitrate if self.interface != 'virtual' else 1_000_000,
+                tpdo_bytes=(6, 8 if self.map_output_readback else 6)))
+        assert self.feedback_budget is not None
+        if self.feedback_timeout_s is None:
+            object.__setattr__(self, 'feedback_timeout_s', self.feedback_budget.total_s)
+        if self.tpdo_lost_after_s is None and isinstance(self.feedback_timeout_s, (int, float)):
+            object.__setattr__(self, 'tpdo_lost_after_s', max(0.02, 2 * self.feedback_timeout_s))
         for name in ('heartbeat_period_s', 'heartbeat_consumer_time_s', 'sdo_timeout_s',
-                     'state_timeout_s', 'feedback_timeout_s'):
+                     'state_timeout_s', 'feedback_timeout_s', 'tpdo_lost_after_s'):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise ValueError(f'EposConfig.{name} must be positive and finite, got {value!r}')
@@ -208,6 +229,13 @@ class EposConfig:
         if self.heartbeat_consumer_time_s <= self.heartbeat_period_s:
             raise ValueError('EposConfig.heartbeat_consumer_time_s must exceed '
                              'heartbeat_period_s')
+        assert self.feedback_timeout_s is not None and self.tpdo_lost_after_s is not None
+        if self.feedback_timeout_s < self.feedback_budget.wire_s:
+            raise ValueError(f'EposConfig.feedback_timeout_s {self.feedback_timeout_s!r} s is '
+                             'shorter than the frames of one SYNC round trip need on the bus '
+                             f'({self.feedback_budget.wire_s * 1e6:.0f} us)')
+        if self.tpdo_lost_after_s < self.feedback_timeout_s:
+            raise ValueError('EposConfig.tpdo_lost_after_s must be >= feedback_timeout_s')
         if not isinstance(self.max_missed_feedback, int) or self.max_missed_feedback < 1:
             raise ValueError('EposConfig.max_missed_feedback must be an integer >= 1, '
                              f'got {self.max_missed_feedback!r}')
@@ -246,8 +274,21 @@ class EposDriver:
         self.node: canopen.RemoteNode | None = None
         self._io_lock = threading.RLock()
         self._fb_cond = threading.Condition()
-        self._tpdo_count = [0, 0]
-        self._tpdo_values: list[tuple[float, tuple[int, ...]] | None] = [None, None]
+        # SYNC matching: the drive answers SYNCs in order, one frame per TPDO per SYNC, so each
+        # TPDO frame belongs to the oldest SYNC still waiting for that TPDO (the EPOS has no
+        # SYNC counter, DS-301 V4.02).  _pending[slot]: (seq, sent_s) awaiting that TPDO.
+        self._sync_seq = 0
+        self._pending: list[collections.deque[tuple[int, float]]] = [collections.deque(),
+                                                                     collections.deque()]
+        self._partial: dict[int, list[tuple[int, ...] | None]] = {}
+        self._sync_sent_s: dict[int, float] = {}
+        #: newest SYNC answered by both TPDOs: (seq, sent_s, tpdo1 values, tpdo2 values)
+        self._complete: tuple[int, float, tuple[int, ...], tuple[int, ...]] | None = None
+        self._resync = False
+        #: Frames that came after their cycle gave up, SYNCs whose TPDO never came, frames
+        #: that matched no SYNC (a sign of a frame later than ``tpdo_lost_after_s``).
+        self.feedback_counters = {'late': 0, 'lost': 0, 'stray': 0}
+        self._waiting_seq: int | None = None
         self._controlword = 0
         self._outputs = 0
         self._outputs_readback: int | None = None
@@ -305,6 +346,13 @@ class EposDriver:
         kwargs: dict[str, object] = {'interface': cfg.interface, 'channel': cfg.channel}
         if cfg.interface != 'virtual':
             kwargs['bitrate'] = cfg.bitrate
+        budget = cfg.feedback_budget
+        assert budget is not None and cfg.feedback_timeout_s is not None
+        if cfg.feedback_timeout_s < budget.total_s:
+            logger.warning('EPOS %d: feedback_timeout_s %.2f ms is below the SYNC round-trip '
+                           'budget %.2f ms (%s): expect stale feedback', cfg.node_id,
+                           cfg.feedback_timeout_s * 1e3, budget.total_s * 1e3,
+                           '; '.join(budget.describe()))
         bus = can.Bus(**kwargs)
         self.network = canopen.Network(bus)
         # notifier wake-up period: bounds how long disconnect() waits (default 1 s)
@@ -452,6 +500,9 @@ class EposDriver:
         self._write_verified(eod.PRODUCER_HEARTBEAT, 0, period_ms)
         self._start_master_heartbeat()
         self._write_verified(eod.CONSUMER_HEARTBEAT, 1, (cfg.master_node_id << 16) | consumer_ms)
+        # DS-301: the consumer starts watching with the first heartbeat it receives: send one now
+        self._master_hb_next_s = 0.0
+        self.keep_alive()
         deadline = time.monotonic() + cfg.heartbeat_consumer_time_s
         while self._hb_last_s is None:
             if time.monotonic() > deadline:
@@ -477,6 +528,7 @@ class EposDriver:
         self._outputs_readback = self.sdo_read(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB)
         self.sdo_write(eod.CURRENT_SETPOINT, 0, 0)
         self._configure_pdos()
+        self._reset_sync_matching()
         self.node.nmt.send_command(_NMT_START)
         self._set_expected_nmt(_NMT_STATE_CODES['OPERATIONAL'])
         self._cyclic = True
@@ -524,10 +576,36 @@ class EposDriver:
         def on_tpdo(pdo_map: object) -> None:
             values = tuple(int(var.raw) for var in pdo_map)  # type: ignore[attr-defined]
             with self._fb_cond:
-                self._tpdo_values[slot] = (time.monotonic(), values)
-                self._tpdo_count[slot] += 1
+                self._match_tpdo(slot, values, time.monotonic())
                 self._fb_cond.notify_all()
         return on_tpdo
+
+    def _match_tpdo(self, slot: int, values: tuple[int, ...], now: float) -> None:
+        queue = self._pending[slot]
+        # a frame overdue past tpdo_lost_after_s for the oldest SYNC is taken as the answer to
+        # a newer SYNC when one is waiting: the oldest one's frame was lost
+        lost_after = self.config.tpdo_lost_after_s
+        assert lost_after is not None
+        while len(queue) > 1 and now - queue[0][1] > lost_after:
+            queue.popleft()
+            self.feedback_counters['lost'] += 1
+        if not queue:
+            # answers no SYNC we sent: an earlier match was wrong, distrust the next cycle
+            self.feedback_counters['stray'] += 1
+            self._resync = True
+            return
+        seq, sent_s = queue.popleft()
+        if seq != self._waiting_seq:
+            self.feedback_counters['late'] += 1
+        partial = self._partial.get(seq)
+        if partial is None:
+            return
+        partial[slot] = values
+        if partial[0] is not None and partial[1] is not None:
+            del self._partial[seq]
+            self._sync_sent_s.pop(seq, None)
+            if self._complete is None or seq > self._complete[0]:
+                self._complete = (seq, sent_s, partial[0], partial[1])
 
     def fault_reset_drive(self) -> None:
         """Controlword 0x0000 then 0x0080 (rising edge of bit 7); statusword must leave FAULT."""
@@ -682,21 +760,22 @@ class EposDriver:
         limit = int(self.scaling.output_current_limit_ma)
         setpoint = max(-limit, min(limit, int(current_ma)))
         self.keep_alive()
+        timeout_s = self.config.feedback_timeout_s
+        assert timeout_s is not None
         with self._io_lock:
-            with self._fb_cond:
-                seen = list(self._tpdo_count)
             self._send_rpdo(setpoint)
-            assert self.network is not None
-            self.network.sync.transmit()
-            deadline = time.monotonic() + self.config.feedback_timeout_s
+            seq = self._transmit_sync(waiting=True)
+            deadline = time.monotonic() + timeout_s
             with self._fb_cond:
-                while any(c <= s for c, s in zip(self._tpdo_count, seen, strict=True)):
+                while self._complete is None or self._complete[0] != seq:
                     remaining = deadline - time.monotonic()
                     if remaining <= 0:
                         break
                     self._fb_cond.wait(remaining)
-                fresh = all(c > s for c, s in zip(self._tpdo_count, seen, strict=True))
-                values = list(self._tpdo_values)
+                self._waiting_seq = None
+                complete = self._complete
+                fresh = complete is not None and complete[0] == seq and not self._resync
+                self._resync = False
         if fresh:
             self._missed_feedback = 0
         else:
@@ -705,11 +784,50 @@ class EposDriver:
                 self._latch_fault(DriveFault(
                     'feedback', f'no TPDO for {self._missed_feedback} consecutive cycles'))
                 self._handle_fault_now()
-            if values[0] is None or values[1] is None:
+            if complete is None:
                 raise EposStateError('no feedback received from the drive yet')
-        feedback = self._decode_feedback(values, fresh)
+        assert complete is not None
+        feedback = self._decode_feedback(complete, fresh)
         self._validate_feedback(feedback)
         return feedback
+
+    def _transmit_sync(self, waiting: bool = False) -> int:
+        """Send one SYNC and register it as awaiting TPDO1 and TPDO2; returns its number."""
+        assert self.network is not None
+        with self._fb_cond:
+            self._sync_seq += 1
+            seq = self._sync_seq
+            now = time.monotonic()
+            self._prune_pending(now)
+            for queue in self._pending:
+                queue.append((seq, now))
+            self._partial[seq] = [None, None]
+            self._sync_sent_s[seq] = now
+            self._waiting_seq = seq if waiting else None
+        self.network.sync.transmit()
+        return seq
+
+    def _prune_pending(self, now: float) -> None:
+        """Forget SYNCs whose TPDOs are overdue beyond ``tpdo_lost_after_s`` (lost frames)."""
+        lost_after = self.config.tpdo_lost_after_s
+        assert lost_after is not None
+        for queue in self._pending:
+            while queue and now - queue[0][1] > lost_after:
+                queue.popleft()
+                self.feedback_counters['lost'] += 1
+        oldest = min((q[0][0] for q in self._pending if q), default=self._sync_seq + 1)
+        for seq in [k for k in self._partial if k < oldest]:
+            del self._partial[seq]
+            self._sync_sent_s.pop(seq, None)
+
+    def _reset_sync_matching(self) -> None:
+        with self._fb_cond:
+            for queue in self._pending:
+                queue.clear()
+            self._partial.clear()
+            self._sync_sent_s.clear()
+            self._complete = None
+            self._resync = False
 
     def _send_rpdo(self, setpoint_ma: int) -> None:
         assert self.node is not None
@@ -719,16 +837,16 @@ class EposDriver:
         rpdo[2].raw = self._outputs
         rpdo.transmit()
 
-    def _decode_feedback(self, values: list[tuple[float, tuple[int, ...]] | None],
+    def _decode_feedback(self, complete: tuple[int, float, tuple[int, ...], tuple[int, ...]],
                          fresh: bool) -> DriveFeedback:
-        (t1, (statusword, position)), (t2, tpdo2) = values  # type: ignore[misc]
+        seq, sent_s, (statusword, position), tpdo2 = complete
         velocity, current = tpdo2[0], tpdo2[1]
         outputs = tpdo2[2] if len(tpdo2) > 2 else self._outputs_readback
-        if len(tpdo2) > 2:
+        if len(tpdo2) > 2 and fresh:
             self._outputs_readback = outputs
         sc = self.scaling
         return DriveFeedback(
-            stamp_s=min(t1, t2),
+            stamp_s=sent_s,
             fresh=fresh,
             statusword=statusword,
             state=eod.decode_state(statusword),
@@ -740,6 +858,7 @@ class EposDriver:
             actuator_velocity_rad_s=sc.motor_rpm_to_output_rad_s(velocity),
             motor_torque_nm=sc.current_ma_to_output_torque_nm(current),
             current_limit_active=eod.current_limit_active(statusword),
+            sync_seq=seq,
         )
 
     def _validate_feedback(self, fb: DriveFeedback) -> None:
@@ -816,7 +935,7 @@ class EposDriver:
                 try:
                     self._controlword = eod.CW_SHUTDOWN
                     self._send_rpdo(0)
-                    self.network.sync.transmit()
+                    self._transmit_sync()
                     self.safe_state_log.append('RPDO current 0 + Shutdown sent')
                 except Exception as exc:
                     self.safe_state_log.append(f'RPDO current 0 failed: {exc}')

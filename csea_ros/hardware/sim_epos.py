@@ -33,7 +33,9 @@ the bus in tests"; the pattern of python-canopen's own ``test/test_local.py``). 
 
 from __future__ import annotations
 
+import collections
 import logging
+import random
 import threading
 import time
 
@@ -84,6 +86,10 @@ class SimEpos:
             master's scaling should match; a mismatch shows up as wrong SI values.
         cycle_period_s: simulated time advanced per SYNC (lockstep), default 1 ms.
         brake_output_bit: bit of 0x2078 sub 1 wired to the brake MOSFET (15 = output A).
+        tpdo_delay_s: wall time from a SYNC to the first TPDO answering it (the drive's
+            response time plus the bus; 0 = sent from the SYNC callback).
+        tpdo_jitter_s: each TPDO frame is delayed by a further uniform random 0..jitter (seeded
+            by ``seed``); frames still leave in order, as from one CAN controller's queue.
     """
 
     def __init__(
@@ -94,11 +100,25 @@ class SimEpos:
         scaling: DriveScaling | None = None,
         cycle_period_s: float = 0.001,
         brake_output_bit: int = 15,
+        tpdo_delay_s: float = 0.0,
+        tpdo_jitter_s: float = 0.0,
+        seed: int = 0,
     ) -> None:
         if not cycle_period_s > 0:
             raise ValueError(f'cycle_period_s must be > 0, got {cycle_period_s!r}')
         if not 0 <= brake_output_bit <= 15:
             raise ValueError(f'brake_output_bit must be in 0..15, got {brake_output_bit!r}')
+        if not tpdo_delay_s >= 0 or not tpdo_jitter_s >= 0:
+            raise ValueError('tpdo_delay_s and tpdo_jitter_s must be >= 0')
+        self.tpdo_delay_s = float(tpdo_delay_s)
+        self.tpdo_jitter_s = float(tpdo_jitter_s)
+        self._rng = random.Random(seed)
+        self._tx_queue: collections.deque[tuple[float, int, bytes]] = collections.deque()
+        self._tx_cond = threading.Condition()
+        self._tx_last_due_s = 0.0
+        self._tx_thread: threading.Thread | None = None
+        #: (SYNC number, COB-ID, payload) of every TPDO answering a SYNC, in SYNC order.
+        self.tpdo_log: list[tuple[int, int, bytes]] = []
         self.channel = channel
         self.shaft = shaft
         self.node_id = node_id
@@ -165,13 +185,20 @@ class SimEpos:
         self._monitor = threading.Thread(target=self._monitor_loop, daemon=True,
                                          name=f'sim-epos-{self.node_id}-hb')
         self._monitor.start()
+        self._tx_thread = threading.Thread(target=self._tx_loop, daemon=True,
+                                           name=f'sim-epos-{self.node_id}-tx')
+        self._tx_thread.start()
         return self
 
     def stop(self) -> None:
         """Stop all tasks and leave the bus (simulates unplugging the drive)."""
         self._stop.set()
+        with self._tx_cond:
+            self._tx_cond.notify_all()
         if self._monitor is not None:
             self._monitor.join(timeout=1.0)
+        if self._tx_thread is not None:
+            self._tx_thread.join(timeout=1.0)
         if self.node is not None:
             self.node.nmt.stop_heartbeat()
         if self.network is not None:
@@ -523,10 +550,42 @@ class SimEpos:
                     self.node.get_data(index, subindex)[: bits // 8]
                     for index, subindex, bits in self._mapping(eod.TPDO_MAP + n)
                 )
-                self.network.send_message(cob & 0x7FF, payload)
+                self.tpdo_log.append((self._sync_count, cob & 0x7FF, payload))
+                self._transmit_tpdo(cob & 0x7FF, payload)
             torque = self.output_torque_nm
             brake = self.brake_engaged
         self.shaft.advance(torque, brake, self.cycle_period_s)
+
+    def _transmit_tpdo(self, cob_id: int, payload: bytes) -> None:
+        assert self.network is not None
+        if self.tpdo_delay_s == 0 and self.tpdo_jitter_s == 0:
+            self.network.send_message(cob_id, payload)
+            return
+        due = time.monotonic() + self.tpdo_delay_s + self._rng.uniform(0, self.tpdo_jitter_s)
+        with self._tx_cond:
+            due = max(due, self._tx_last_due_s)  # one transmit queue: frames stay in order
+            self._tx_last_due_s = due
+            self._tx_queue.append((due, cob_id, payload))
+            self._tx_cond.notify_all()
+
+    def _tx_loop(self) -> None:
+        while not self._stop.is_set():
+            with self._tx_cond:
+                if not self._tx_queue:
+                    self._tx_cond.wait(0.05)
+                    continue
+                due, cob_id, payload = self._tx_queue[0]
+                wait_s = due - time.monotonic()
+                if wait_s > 0:
+                    self._tx_cond.wait(wait_s)
+                    continue
+                self._tx_queue.popleft()
+            network = self.network
+            if network is not None:
+                try:
+                    network.send_message(cob_id, payload)
+                except Exception as exc:  # bus gone: the frame is lost, as on a real bus
+                    logger.warning('sim EPOS TPDO 0x%03X not sent: %s', cob_id, exc)
 
     def _on_master_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
         with self._lock:

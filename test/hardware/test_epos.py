@@ -197,7 +197,13 @@ def test_drive_heartbeat_loss_detected_within_consumer_time(
     driver.bring_up()
     driver.cycle(0.0)
     sim.stop_heartbeat()
-    assert wait_for(lambda: driver.fault is not None, 2.0)
+    deadline = time.monotonic() + 2.0
+    while driver.fault is None and time.monotonic() < deadline:  # the control loop runs on
+        try:
+            driver.cycle(0.0)
+        except EposFaultError:
+            break
+        time.sleep(0.001)
     fault = driver.fault
     assert fault is not None and fault.source == 'heartbeat'
     assert driver._hb_last_s is not None
