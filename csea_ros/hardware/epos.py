@@ -74,6 +74,7 @@ logger = logging.getLogger(__name__)
 _NMT_STATE_CODES = {'PRE-OPERATIONAL': 127, 'OPERATIONAL': 5, 'STOPPED': 4}
 _NMT_START = 0x01
 _NMT_ENTER_PRE_OPERATIONAL = 0x80
+_NMT_RESET_COMMUNICATION = 0x82
 #: DSP-402 device profile number in the low 16 bits of 0x1000.
 _DSP402_PROFILE = 402
 
@@ -104,6 +105,10 @@ class EposStateError(EposError):
 
 class EposValueError(EposError):
     """The drive answered with a value that is out of range or differs from what was written."""
+
+
+class EposIdentityError(EposValueError):
+    """The drive is not one the bridge can drive safely (hardware, firmware, vendor)."""
 
 
 class EposFaultError(EposError):
@@ -180,6 +185,15 @@ class EposConfig:
         digital_output_mask: 0x2078 sub 2, outputs the master may change (A..D = 0xF000).
         map_output_readback: map 0x2078 sub 1 into TPDO2 to confirm the outputs every cycle.
         max_speed_rpm: feedback above this motor speed is rejected as out of range.
+        motor_type: 0x6402 (10 = EC motor sinusoidal commutation; factory default 10).
+        motor_pole_pairs: 0x6410 sub 3 (EC 45 flat: 8; factory default 1).
+        min_firmware: lowest 0x2003 software version accepted (2033h: no sporadic PDO loss;
+            never below 2030h, which brought the heartbeat consumer 0x1016).
+        output_assignment: (digital output, function) pairs 0x2079 must hold; function 15 =
+            general purpose A (factory: output 1 = A, 2 = B, 3 = C, 4 = D).
+        output_polarity: 0x2078 sub 3 expected within ``digital_output_mask`` (1 = inverted).
+        measure_init_timeout_s: how long Enable Operation may stay in "Measure Init" (motor
+            measurement at the first enable after power-on) on top of ``state_timeout_s``.
     """
 
     channel: str
@@ -199,6 +213,12 @@ class EposConfig:
     digital_output_mask: int = 0xF000
     map_output_readback: bool = True
     max_speed_rpm: int = 25000
+    motor_type: int = 10
+    motor_pole_pairs: int = 8
+    min_firmware: int = eod.FIRMWARE_PDO_LOSS_FIXED
+    output_assignment: tuple[tuple[int, int], ...] = ((1, 15),)
+    output_polarity: int = 0x0000
+    measure_init_timeout_s: float = 2.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.channel, str) or not self.channel:
@@ -245,9 +265,76 @@ class EposConfig:
                              f'got {self.digital_output_mask!r}')
         if not isinstance(self.bitrate, int) or self.bitrate <= 0:
             raise ValueError(f'EposConfig.bitrate must be a positive integer, got {self.bitrate!r}')
+        if self.motor_type not in eod.MOTOR_TYPE_NAMES:
+            raise ValueError(f'EposConfig.motor_type must be one of '
+                             f'{sorted(eod.MOTOR_TYPE_NAMES)}, got {self.motor_type!r}')
+        if not isinstance(self.motor_pole_pairs, int) or not 1 <= self.motor_pole_pairs <= 255:
+            raise ValueError('EposConfig.motor_pole_pairs must be in 1..255, '
+                             f'got {self.motor_pole_pairs!r}')
+        if not isinstance(self.min_firmware, int) or \
+                self.min_firmware < eod.FIRMWARE_HEARTBEAT_CONSUMER:
+            raise ValueError('EposConfig.min_firmware must be >= 0x2030 (heartbeat consumer), '
+                             f'got {self.min_firmware!r}')
+        for pin, function in self.output_assignment:
+            if not 1 <= pin <= 4 or not 0 <= function <= 15:
+                raise ValueError('EposConfig.output_assignment entries must be (output 1..4, '
+                                 f'function 0..15), got {(pin, function)!r}')
+        if not 0 <= self.output_polarity <= 0xFFFF:
+            raise ValueError('EposConfig.output_polarity must be a 16-bit value')
+        if not self.measure_init_timeout_s >= 0:
+            raise ValueError('EposConfig.measure_init_timeout_s must be >= 0')
         if not isinstance(self.max_speed_rpm, int) or self.max_speed_rpm <= 0:
             raise ValueError('EposConfig.max_speed_rpm must be a positive integer, '
                              f'got {self.max_speed_rpm!r}')
+
+
+@dataclass(frozen=True)
+class DriveIdentity:
+    """What the drive says it is: 0x1018 sub 1 and 0x2003 sub 1..4."""
+
+    vendor_id: int
+    software_version: int
+    hardware_version: int
+    application_number: int
+    application_version: int
+
+    @property
+    def hardware_name(self) -> str:
+        return eod.HARDWARE_FAMILIES.get(self.hardware_version & 0xFFF0,
+                                         f'unknown hardware 0x{self.hardware_version:04X}')
+
+    def describe(self) -> str:
+        return (f'{self.hardware_name} (hardware 0x{self.hardware_version:04X}), firmware '
+                f'{self.software_version:04X}h, application {self.application_number:04X}h/'
+                f'{self.application_version:04X}h, vendor 0x{self.vendor_id:08X}')
+
+
+@dataclass(frozen=True)
+class ConfigCheck:
+    """One configuration object: what the bridge expects, what the drive holds, and whether the
+    bridge writes it (``writable``, while disabled) or refuses the drive when it differs."""
+
+    name: str
+    index: int
+    subindex: int
+    expected: int | None
+    actual: int | None
+    writable: bool
+
+    @property
+    def differs(self) -> bool:
+        return self.expected is not None and self.actual != self.expected
+
+    def describe(self, write_verb: str = 'WOULD WRITE') -> str:
+        where = f'0x{self.index:04X}:{self.subindex:02X}'
+        exp = '-' if self.expected is None else str(self.expected)
+        if not self.differs:
+            verdict = 'ok' if self.expected is not None else 'not checked'
+        elif self.writable:
+            verdict = f'{write_verb} {exp}'
+        else:
+            verdict = 'REFUSED (change it on the drive / in EPOS Studio)'
+        return f'{self.name:<32} {where}  drive {self.actual}  expected {exp}  {verdict}'
 
 
 SafeStateHook = Callable[[], None]
@@ -310,6 +397,20 @@ class EposDriver:
         self._monitor: threading.Thread | None = None
         self._stop = threading.Event()
         self._wake = threading.Event()
+        #: Identity read at bring-up (None before).
+        self.identity: DriveIdentity | None = None
+        #: Motor / sensor configuration as found at the last bring-up (before any write).
+        self.config_checks: list[ConfigCheck] = []
+        #: Objects written at the last bring-up because the drive held another value.
+        self.config_written: list[ConfigCheck] = []
+        #: 0x2078 sub 1 is in TPDO2 (False: the drive refused it, read-back by SDO only).
+        self.output_readback_mapped = False
+        #: Resolution of 0x606C: 60000 / (4 lines) rpm, 1 rpm with 0x2008 bit 3.
+        self.velocity_resolution_rpm: float | None = None
+        self._has_i2t_bit = True
+        self._configuring = False
+        self._needs_reset_communication = False
+        self._bootup = threading.Event()
         #: One line per safe-state step: what was done and whether it worked.
         self.safe_state_log: list[str] = []
         #: All faults seen, oldest first.
@@ -359,6 +460,7 @@ class EposDriver:
         self.network.NOTIFIER_CYCLE = 0.1
         self.network.connect()
         self.node = canopen.RemoteNode(cfg.node_id, eod.build_epos_od(cfg.node_id))
+        self._tpdo_callbacks_added = False  # a new node after close(): callbacks again
         self.node.sdo.RESPONSE_TIMEOUT = cfg.sdo_timeout_s
         self.network.add_node(self.node)
         self.node.emcy.add_callback(self._on_emcy)
@@ -407,7 +509,8 @@ class EposDriver:
         var = self._var(index, subindex)
         self.keep_alive()
         try:
-            data = self.node.sdo.upload(index, subindex)
+            with self._io_lock:  # one SDO transfer at a time (monitor thread, callers)
+                data = self.node.sdo.upload(index, subindex)
         except SdoAbortedError as exc:
             raise EposSdoError('read', index, subindex, exc.code) from exc
         except SdoCommunicationError as exc:
@@ -424,7 +527,8 @@ class EposDriver:
         var = self._var(index, subindex)
         self.keep_alive()
         try:
-            self.node.sdo.download(index, subindex, var.encode_raw(value))
+            with self._io_lock:
+                self.node.sdo.download(index, subindex, var.encode_raw(value))
         except SdoAbortedError as exc:
             raise EposSdoError('write', index, subindex, exc.code) from exc
         except SdoCommunicationError as exc:
@@ -449,10 +553,15 @@ class EposDriver:
 
     def _wait_state(self, wanted: DriveState, what: str) -> None:
         deadline = time.monotonic() + self.config.state_timeout_s
+        measure_init_seen = False
         word, state = self.read_statusword()
         while state is not wanted:
             if state is DriveState.FAULT:
                 raise EposStateError(f'{what}: drive in FAULT (statusword 0x{word:04X})')
+            if eod.measure_init(word) and not measure_init_seen:
+                # first enable after power-on: the drive measures the motor first
+                measure_init_seen = True
+                deadline = max(deadline, time.monotonic() + self.config.measure_init_timeout_s)
             if time.monotonic() > deadline:
                 raise EposStateError(
                     f'{what}: drive did not reach {wanted.value!r} within '
@@ -493,6 +602,8 @@ class EposDriver:
         device_type = self.sdo_read(eod.DEVICE_TYPE)
         if device_type & 0xFFFF != _DSP402_PROFILE:
             raise EposValueError(f'device type 0x{device_type:08X} is not a DSP-402 drive')
+        self.identity = self.read_identity()
+        self._check_identity(self.identity)
         # heartbeat both ways
         period_ms = int(round(cfg.heartbeat_period_s * 1000))
         consumer_ms = int(round(cfg.heartbeat_consumer_time_s * 1000))
@@ -511,17 +622,24 @@ class EposDriver:
             time.sleep(0.002)
             self.keep_alive()
         self._set_expected_nmt(_NMT_STATE_CODES['PRE-OPERATIONAL'])
+        # motor and sensor data: power stage off, compare, write only what differs, verify;
+        # then the fault reset, which also clears the 0x7320 a changed resolution raises
+        self._write_controlword(eod.CW_DISABLE_VOLTAGE)
+        self._configuring = True
+        try:
+            self._apply_motor_config()
+        finally:
+            self._configuring = False
         self.fault_reset_drive()
-        # mode, limits, encoder, outputs
+        output_checks = self.read_output_checks()
+        wrong = [c for c in output_checks if c.differs]
+        if wrong:
+            raise EposValueError('digital output configuration differs from EposConfig (the '
+                                 "brake output would not do what the bridge believes): "
+                                 + '; '.join(c.describe() for c in wrong))
+        # mode, outputs
         self._write_verified(eod.MODES_OF_OPERATION, 0, eod.MODE_CURRENT,
                              readback=(eod.MODES_OF_OPERATION_DISPLAY, 0))
-        sc = self.scaling
-        self._write_verified(eod.MOTOR_DATA, eod.MOTOR_CONTINUOUS_CURRENT_SUB,
-                             int(sc.continuous_current_limit_ma))
-        self._write_verified(eod.MOTOR_DATA, eod.MOTOR_OUTPUT_CURRENT_LIMIT_SUB,
-                             int(sc.output_current_limit_ma))
-        self._write_verified(eod.ENCODER, eod.ENCODER_PULSE_NUMBER_SUB,
-                             int(sc.encoder_lines_per_rev))
         self._write_verified(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_MASK_SUB,
                              cfg.digital_output_mask)
         self.sdo_write(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB, self._outputs)
@@ -533,21 +651,142 @@ class EposDriver:
         self._set_expected_nmt(_NMT_STATE_CODES['OPERATIONAL'])
         self._cyclic = True
 
+    # ------------------------------------------------------------------ identity / config
+    def read_identity(self) -> DriveIdentity:
+        """Vendor id 0x1018 sub 1 and version 0x2003 sub 1..4 (SDO, any NMT state but stopped)."""
+        return DriveIdentity(
+            vendor_id=self.sdo_read(eod.IDENTITY, 1),
+            software_version=self.sdo_read(eod.VERSION, eod.VERSION_SOFTWARE_SUB),
+            hardware_version=self.sdo_read(eod.VERSION, eod.VERSION_HARDWARE_SUB),
+            application_number=self.sdo_read(eod.VERSION, eod.VERSION_APPLICATION_NUMBER_SUB),
+            application_version=self.sdo_read(eod.VERSION, eod.VERSION_APPLICATION_VERSION_SUB),
+        )
+
+    def identity_problems(self, ident: DriveIdentity) -> list[str]:
+        """Why the bridge cannot drive this drive safely (empty: it can)."""
+        problems = []
+        if ident.vendor_id != eod.MAXON_VENDOR_ID:
+            problems.append(f'vendor 0x{ident.vendor_id:08X} is not maxon motor')
+        if ident.hardware_version & 0xFFF0 != eod.HARDWARE_EPOS_24_5:
+            problems.append(f'{ident.hardware_name} (hardware 0x{ident.hardware_version:04X}) '
+                            'is not an EPOS 24/5 (621xh): motor data and limits are for the 24/5')
+        if ident.application_number != 0:
+            problems.append(f'application specific firmware {ident.application_number:04X}h '
+                            'installed: its behaviour is not the documented one')
+        sw = ident.software_version
+        if sw < eod.FIRMWARE_HEARTBEAT_CONSUMER:
+            problems.append(f'firmware {sw:04X}h has no heartbeat consumer 0x1016 (from 2030h): '
+                            'the drive could not switch itself off when the master hangs')
+        elif sw < self.config.min_firmware:
+            problems.append(f'firmware {sw:04X}h is older than {self.config.min_firmware:04X}h '
+                            '(2033h fixed sporadic losing of RxPDO/TxPDO at higher bus load; '
+                            '2032h brought statusword bit 11); update the firmware or lower '
+                            'EposConfig.min_firmware knowingly')
+        return problems
+
+    def _check_identity(self, ident: DriveIdentity) -> None:
+        problems = self.identity_problems(ident)
+        if problems:
+            raise EposIdentityError(f'refusing {ident.describe()}: ' + '; '.join(problems))
+        self._has_i2t_bit = ident.software_version >= eod.FIRMWARE_I2T_STATUS_BIT
+        logger.info('EPOS %d: %s', self.config.node_id, ident.describe())
+
+    def _motor_targets(self) -> list[tuple[str, int, int, int]]:
+        cfg, sc = self.config, self.scaling
+        return [
+            ('motor type', eod.MOTOR_TYPE, 0, cfg.motor_type),
+            ('pole pairs', eod.MOTOR_DATA, eod.MOTOR_POLE_PAIRS_SUB, cfg.motor_pole_pairs),
+            ('continuous current limit (mA)', eod.MOTOR_DATA, eod.MOTOR_CONTINUOUS_CURRENT_SUB,
+             int(sc.continuous_current_limit_ma)),
+            ('output current limit (mA)', eod.MOTOR_DATA, eod.MOTOR_OUTPUT_CURRENT_LIMIT_SUB,
+             int(sc.output_current_limit_ma)),
+            ('encoder lines per turn', eod.ENCODER, eod.ENCODER_PULSE_NUMBER_SUB,
+             int(sc.encoder_lines_per_rev)),
+        ]
+
+    def read_motor_checks(self) -> list[ConfigCheck]:
+        """Motor and sensor data: the drive's values against the configuration (no writes)."""
+        checks = [ConfigCheck(name, index, sub, expected, self.sdo_read(index, sub), True)
+                  for name, index, sub, expected in self._motor_targets()]
+        checks.append(ConfigCheck('position sensor type', eod.ENCODER,
+                                  eod.ENCODER_SENSOR_TYPE_SUB, None,
+                                  self.sdo_read(eod.ENCODER, eod.ENCODER_SENSOR_TYPE_SUB), False))
+        checks.append(ConfigCheck('max speed in current mode (rpm)', eod.MOTOR_DATA,
+                                  eod.MOTOR_MAX_SPEED_SUB, None,
+                                  self.sdo_read(eod.MOTOR_DATA, eod.MOTOR_MAX_SPEED_SUB), False))
+        checks.append(ConfigCheck('miscellaneous configuration', eod.MISC_CONFIG, 0, None,
+                                  self.sdo_read(eod.MISC_CONFIG, 0), False))
+        return checks
+
+    def read_output_checks(self) -> list[ConfigCheck]:
+        """Output assignment 0x2079 and polarity 0x2078 sub 3 against the configuration."""
+        cfg = self.config
+        checks = [ConfigCheck(f'digital output {pin} function', eod.DIGITAL_OUTPUT_CONFIG, pin,
+                              function, self.sdo_read(eod.DIGITAL_OUTPUT_CONFIG, pin), False)
+                  for pin, function in cfg.output_assignment]
+        polarity = self.sdo_read(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_POLARITY_SUB)
+        checks.append(ConfigCheck('output polarity (within mask)', eod.DIGITAL_OUTPUTS,
+                                  eod.DIGITAL_OUTPUTS_POLARITY_SUB,
+                                  cfg.output_polarity & cfg.digital_output_mask,
+                                  polarity & cfg.digital_output_mask, False))
+        return checks
+
+    def _apply_motor_config(self) -> None:
+        checks = self.read_motor_checks()
+        self.config_checks = checks
+        self.config_written = [c for c in checks if c.differs and c.writable]
+        for check in self.config_written:
+            logger.warning('EPOS %d: %s', self.config.node_id, check.describe('writing'))
+            self.sdo_write(check.index, check.subindex, check.expected)  # type: ignore[arg-type]
+        for check in checks:
+            if check.expected is None:
+                continue
+            got = self.sdo_read(check.index, check.subindex)
+            if got != check.expected:
+                raise EposValueError(f'{check.name} 0x{check.index:04X}:{check.subindex:02X} '
+                                     f'reads {got} after writing {check.expected}')
+        misc = next(c.actual for c in checks if c.index == eod.MISC_CONFIG)
+        lines = self.scaling.encoder_lines_per_rev
+        assert misc is not None
+        self.velocity_resolution_rpm = (
+            1.0 if misc & eod.MISC_CONFIG_PULSE_TIME_VELOCITY_BIT else 60000.0 / (4 * lines))
+
     def _set_expected_nmt(self, state: int | None) -> None:
         self._expected_nmt = state
         self._expected_nmt_since_s = time.monotonic()
 
     def _configure_pdos(self) -> None:
         assert self.node is not None
-        node_id = self.config.node_id
         layout: dict[str, dict[int, list[tuple[int, int]]]] = {
             'rpdo': {1: [(eod.CURRENT_SETPOINT, 0), (eod.CONTROLWORD, 0),
                          (eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB)]},
             'tpdo': {1: [(eod.STATUSWORD, 0), (eod.POSITION_ACTUAL, 0)],
                      2: [(eod.VELOCITY_ACTUAL, 0), (eod.CURRENT_ACTUAL, 0)]},
         }
-        if self.config.map_output_readback:
+        readback = self.config.map_output_readback
+        if readback:
             layout['tpdo'][2].append((eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB))
+        try:
+            self._write_pdo_layout(layout)
+        except EposSdoError as exc:
+            if not (readback and exc.abort_code == 0x06040041
+                    and exc.index == eod.TPDO_COMM + 1):
+                raise
+            # the EDS has 0x2078 sub 1 receive-only: confirm the outputs by SDO instead
+            logger.warning('EPOS %d: 0x2078:01 not TPDO-mappable (%s); output read-back by SDO '
+                           'only', self.config.node_id, exc)
+            layout['tpdo'][2].pop()
+            readback = False
+            self._write_pdo_layout(layout)
+        self.output_readback_mapped = readback
+        if not self._tpdo_callbacks_added:
+            for n in (1, 2):
+                self.node.tpdo[n].add_callback(self._make_tpdo_callback(n - 1))
+            self._tpdo_callbacks_added = True
+
+    def _write_pdo_layout(self, layout: dict[str, dict[int, list[tuple[int, int]]]]) -> None:
+        assert self.node is not None
+        node_id = self.config.node_id
         comm_index = eod.RPDO_COMM
         try:
             for kind, base in (('rpdo', 0x200), ('tpdo', 0x180)):
@@ -567,10 +806,6 @@ class EposDriver:
             raise EposSdoError('PDO mapping', comm_index, 0, exc.code) from exc
         except SdoCommunicationError as exc:
             raise EposSdoError('PDO mapping', comm_index, 0, None) from exc
-        if not self._tpdo_callbacks_added:
-            for n in (1, 2):
-                self.node.tpdo[n].add_callback(self._make_tpdo_callback(n - 1))
-            self._tpdo_callbacks_added = True
 
     def _make_tpdo_callback(self, slot: int) -> Callable[[object], None]:
         def on_tpdo(pdo_map: object) -> None:
@@ -641,6 +876,9 @@ class EposDriver:
         """Clear a latched fault: reset the drive's fault (bit 7 edge) and the driver's latch.
         Call :meth:`enable` afterwards to resume; raises if the drive is unreachable."""
         with self._io_lock:
+            if self._needs_reset_communication:
+                self._reset_communication_and_configure()
+                return
             if self._fault is not None and self._fault.source == 'heartbeat':
                 self._start_master_heartbeat()
             self.fault_reset_drive()
@@ -649,6 +887,21 @@ class EposDriver:
             self._fault = None
             self._fault_handled.clear()
             self._missed_feedback = 0
+
+    def _reset_communication_and_configure(self) -> None:
+        """CAN passive (0x8120) is left only by NMT reset communication, which also drops the
+        PDO mapping and the heartbeats: so a full configuration follows (not enabled)."""
+        assert self.node is not None
+        self._set_expected_nmt(None)
+        self._bootup.clear()
+        self.node.nmt.send_command(_NMT_RESET_COMMUNICATION)
+        self.safe_state_log.append('NMT reset communication sent (CAN passive recovery)')
+        if not self._bootup.wait(self.config.state_timeout_s):
+            raise EposStateError('no boot-up frame after NMT reset communication within '
+                                 f'{self.config.state_timeout_s:.3f} s')
+        self._needs_reset_communication = False
+        self._configure()
+        self._missed_feedback = 0
 
     # ------------------------------------------------------------------ heartbeat
     def keep_alive(self) -> None:
@@ -683,6 +936,8 @@ class EposDriver:
         self._master_hb_on = False
 
     def _on_heartbeat(self, nmt_state: int) -> None:
+        if nmt_state == 0:
+            self._bootup.set()
         self._hb_last_s = time.monotonic()
         self._hb_state = nmt_state
         expected = self._expected_nmt
@@ -699,6 +954,14 @@ class EposDriver:
         if emcy.code & 0xFF00 == 0:
             logger.info('EPOS %d: EMCY error reset', self.config.node_id)
             return
+        if self._configuring and emcy.code == 0x7320:
+            # expected after changing the encoder resolution; the fault reset that follows
+            # the configuration clears it (and enable() checks the state again)
+            logger.info('EPOS %d: EMCY 0x7320 after a sensor configuration change',
+                        self.config.node_id)
+            return
+        if emcy.code in eod.EMCY_NEEDS_RESET_COMMUNICATION:
+            self._needs_reset_communication = True
         self._latch_fault(DriveFault('emcy', eod.emcy_name(emcy.code), emcy.code))
 
     def report_fault(self, source: str, name: str, code: int | None = None) -> None:
@@ -857,7 +1120,7 @@ class EposDriver:
             actuator_angle_rad=sc.quadcounts_to_output_rad(position),
             actuator_velocity_rad_s=sc.motor_rpm_to_output_rad_s(velocity),
             motor_torque_nm=sc.current_ma_to_output_torque_nm(current),
-            current_limit_active=eod.current_limit_active(statusword),
+            current_limit_active=self._has_i2t_bit and eod.current_limit_active(statusword),
             sync_seq=seq,
         )
 
@@ -898,7 +1161,10 @@ class EposDriver:
         if mask_bits & ~self.config.digital_output_mask:
             raise ValueError(f'output bits 0x{mask_bits:04X} are outside the configured mask '
                              f'0x{self.config.digital_output_mask:04X}')
+        previous = self._outputs
         self._outputs = (self._outputs & ~mask_bits) | (state_bits & mask_bits)
+        if self._cyclic and not self.output_readback_mapped and self._outputs != previous:
+            self._outputs_readback = None  # no cyclic read-back: unknown until read by SDO
         if (self.node is not None and not self._cyclic and self._hb_last_s is not None
                 and self._reachable):
             with self._io_lock:

@@ -31,13 +31,26 @@ RPDO_COMM = 0x1400
 RPDO_MAP = 0x1600
 TPDO_COMM = 0x1800
 TPDO_MAP = 0x1A00
+VERSION = 0x2003
+VERSION_SOFTWARE_SUB = 1
+VERSION_HARDWARE_SUB = 2
+VERSION_APPLICATION_NUMBER_SUB = 3
+VERSION_APPLICATION_VERSION_SUB = 4
+MISC_CONFIG = 0x2008
+#: 0x2008 bit 3: velocity measured from the encoder pulse time (finer than 1 quadcount / ms).
+MISC_CONFIG_PULSE_TIME_VELOCITY_BIT = 0x0008
 CURRENT_SETPOINT = 0x2030
 DIGITAL_OUTPUTS = 0x2078
 DIGITAL_OUTPUTS_STATE_SUB = 1
 DIGITAL_OUTPUTS_MASK_SUB = 2
 DIGITAL_OUTPUTS_POLARITY_SUB = 3
+#: 0x2079 sub n: the output functionality driven on digital output n (n = 1..4).
+DIGITAL_OUTPUT_CONFIG = 0x2079
+#: 0x2079 function codes of the general purpose outputs A..D (= bit number in 0x2078 sub 1).
+OUTPUT_FUNCTION_GENERAL_PURPOSE = {'A': 15, 'B': 14, 'C': 13, 'D': 12}
 ENCODER = 0x2210
 ENCODER_PULSE_NUMBER_SUB = 1
+ENCODER_SENSOR_TYPE_SUB = 2
 CONTROLWORD = 0x6040
 STATUSWORD = 0x6041
 MODES_OF_OPERATION = 0x6060
@@ -45,6 +58,9 @@ MODES_OF_OPERATION_DISPLAY = 0x6061
 POSITION_ACTUAL = 0x6064
 VELOCITY_ACTUAL = 0x606C
 CURRENT_ACTUAL = 0x6078
+MOTOR_TYPE = 0x6402
+MOTOR_TYPE_NAMES = {1: 'brushed DC motor', 10: 'EC motor, sinusoidal commutation',
+                    11: 'EC motor, block commutation'}
 MOTOR_DATA = 0x6410
 MOTOR_CONTINUOUS_CURRENT_SUB = 1
 MOTOR_OUTPUT_CURRENT_LIMIT_SUB = 2
@@ -54,6 +70,16 @@ MOTOR_THERMAL_TIME_CONSTANT_SUB = 5
 
 #: maxon motor's CANopen vendor id.
 MAXON_VENDOR_ID = 0x000000FB
+#: 0x2003 sub 2 hardware versions (firmware specification, table "Hardware versions"); the low
+#: nibble is the hardware revision (6210h and 6211h are both EPOS 24/5).
+HARDWARE_FAMILIES = {0x6010: 'EPOS 24/1', 0x6210: 'EPOS 24/5', 0x6410: 'EPOS 70/10',
+                     0x6610: 'MCD EPOS 60 W'}
+HARDWARE_EPOS_24_5 = 0x6210
+#: 0x2003 sub 1 software versions where what the bridge relies on appeared (firmware
+#: specification, firmware version history).
+FIRMWARE_HEARTBEAT_CONSUMER = 0x2030  # consumer 0x1016; PDO COB-ID valid bit evaluated
+FIRMWARE_I2T_STATUS_BIT = 0x2032  # statusword bit 11 "internal limit active"
+FIRMWARE_PDO_LOSS_FIXED = 0x2033  # "sporadic losing of TxSDO, RxPDO or TxPDO" at high bus load
 #: Number of PDOs of each direction on the EPOS (notes: 4 RPDO, 4 TPDO).
 N_PDO = 4
 #: Mapping entries per PDO (notes: up to 8 objects each).
@@ -156,36 +182,61 @@ def decode_state(statusword: int) -> DriveState:
     return DriveState.UNKNOWN
 
 
+def measure_init(statusword: int) -> bool:
+    """Statusword "Measure Init" (x1xx xxx1 x011 0011): motor measurement during the first
+    enable after power-on."""
+    return statusword & 0x417F == 0x4133
+
+
 def current_limit_active(statusword: int) -> bool:
     """Statusword bit 11: the EPOS I2t current limit is active (notes)."""
     return bool(statusword & SW_INTERNAL_LIMIT_BIT)
 
 
 # ------------------------------------------------------------------ EMCY and SDO abort names
-#: EPOS EMCY error codes (EPOS firmware specification, error code list; the notes quote the
-#: first ones).  Unknown codes fall back to the DS-301 class of the code.
-EMCY_NAMES: dict[int, str] = {
-    0x0000: 'no error',
-    0x1000: 'generic error',
-    0x2310: 'over-current',
-    0x3210: 'over-voltage',
-    0x3220: 'under-voltage',
-    0x4210: 'over-temperature',
-    0x5113: 'supply voltage (+5 V) too low',
-    0x6100: 'internal software error',
-    0x6320: 'software parameter error',
-    0x7320: 'position sensor error',
-    0x8110: 'CAN overrun (objects lost)',
-    0x8111: 'CAN overrun',
-    0x8120: 'CAN passive mode',
-    0x8130: 'CAN life guard / heartbeat error',
-    0x8150: 'CAN transmit COB-ID collision',
-    0x81FD: 'CAN bus off',
-    0x81FE: 'CAN Rx queue overrun',
-    0x81FF: 'CAN Tx queue overrun',
-    0x8210: 'CAN PDO length error',
-    0x8611: 'following error',
+#: EPOS EMCY error codes and the error register 0x1001 the drive sets with each (firmware
+#: specification, error code overview).  Unknown codes fall back to the DS-301 class.
+EMCY_TABLE: dict[int, tuple[str, int]] = {
+    0x0000: ('no error', 0x00),
+    0x1000: ('generic error', 0x01),
+    0x2310: ('over-current', 0x02),
+    0x3210: ('over-voltage', 0x04),
+    0x3220: ('under-voltage', 0x04),
+    0x4210: ('over-temperature', 0x08),
+    0x5113: ('supply voltage (+5 V) too low', 0x04),
+    0x6100: ('internal software error', 0x20),
+    0x6320: ('software parameter error', 0x20),
+    0x7320: ('position sensor error', 0x20),
+    0x8110: ('CAN overrun (objects lost)', 0x10),
+    0x8111: ('CAN overrun', 0x10),
+    0x8120: ('CAN passive mode', 0x10),
+    0x8130: ('CAN life guard / heartbeat error', 0x10),
+    0x8150: ('CAN transmit COB-ID collision', 0x10),
+    0x81FD: ('CAN bus off', 0x10),
+    0x81FE: ('CAN Rx queue overrun', 0x10),
+    0x81FF: ('CAN Tx queue overrun', 0x10),
+    0x8210: ('CAN PDO length error', 0x10),
+    0x8611: ('following error', 0x20),
+    0xFF01: ('Hall sensor error', 0x80),
+    0xFF02: ('index processing error', 0x80),
+    0xFF03: ('encoder resolution error', 0x80),
+    0xFF04: ('Hall sensor not found', 0x80),
+    0xFF06: ('negative limit switch', 0x80),
+    0xFF07: ('positive limit switch', 0x80),
+    0xFF08: ('Hall angle detection error', 0x80),
+    0xFF09: ('software position limit', 0x80),
+    0xFF0A: ('position sensor breach', 0x80),
+    0xFF0B: ('system overloaded', 0x20),
 }
+EMCY_NAMES: dict[int, str] = {code: name for code, (name, _) in EMCY_TABLE.items()}
+#: EMCY codes whose recovery is NMT reset communication, not a fault reset (CAN passive).
+EMCY_NEEDS_RESET_COMMUNICATION = frozenset({0x8120})
+
+
+def emcy_error_register(code: int) -> int:
+    """Error register 0x1001 the EPOS sets with EMCY ``code`` (generic 0x01 if not listed)."""
+    return EMCY_TABLE.get(code, ('', 0x01))[1]
+
 
 _EMCY_CLASSES: tuple[tuple[int, int, str], ...] = (
     (0xF000, 0x2000, 'current'),
@@ -231,6 +282,11 @@ SDO_ABORT_NAMES: dict[int, str] = {
     0x08000020: 'data cannot be transferred or stored to the application',
     0x08000021: 'data cannot be transferred because of local control',
     0x08000022: 'data cannot be transferred because of the present device state',
+    # maxon specific (firmware specification, SDO abort codes)
+    0x0F00FFC0: 'the device is in wrong NMT state',
+    0x0F00FFBF: 'the RS232 command is illegal',
+    0x0F00FFBE: 'the password is wrong',
+    0x0F00FFBC: 'the device is not in service mode',
 }
 
 
@@ -346,6 +402,29 @@ def build_epos_od(node_id: int) -> ObjectDictionary:
             od.add_object(mrec)
 
     od.add_object(
+        _record(
+            'Version',
+            VERSION,
+            [
+                _var('Software version', VERSION, 1, u16, 'ro', FIRMWARE_PDO_LOSS_FIXED),
+                _var('Hardware version', VERSION, 2, u16, 'ro', HARDWARE_EPOS_24_5),
+                _var('Application number', VERSION, 3, u16, 'ro', 0),
+                _var('Application version', VERSION, 4, u16, 'ro', 0),
+                _var('Internal object', VERSION, 5, u16, 'ro', 0),
+            ],
+        )
+    )
+    od.add_object(_var('Miscellaneous configuration', MISC_CONFIG, 0, u16, 'rw', 0))
+    od.add_object(
+        _record(
+            'Configuration of digital outputs',
+            DIGITAL_OUTPUT_CONFIG,
+            [_var(f'Configuration of digital output {n}', DIGITAL_OUTPUT_CONFIG, n, u16, 'rw',
+                  16 - n) for n in range(1, 5)],
+        )
+    )
+    od.add_object(_var('Motor type', MOTOR_TYPE, 0, u16, 'rw', 10))
+    od.add_object(
         _var('Current mode setting value', CURRENT_SETPOINT, 0, i16, 'rw', 0, pdo_mappable=True)
     )
     od.add_object(
@@ -394,8 +473,8 @@ def build_epos_od(node_id: int) -> ObjectDictionary:
             [
                 _var('Continuous current limit', MOTOR_DATA, 1, u16, 'rw', 5000),
                 _var('Output current limit', MOTOR_DATA, 2, u16, 'rw', 10000),
-                _var('Pole pair number', MOTOR_DATA, 3, u8, 'rw', 8),
-                _var('Maximal speed in current mode', MOTOR_DATA, 4, u32, 'rw', 25000),
+                _var('Pole pair number', MOTOR_DATA, 3, u8, 'rw', 1),
+                _var('Maximal speed in current mode', MOTOR_DATA, 4, u16, 'rw', 25000),
                 _var('Thermal time constant winding', MOTOR_DATA, 5, u16, 'rw', 40),
             ],
         )

@@ -38,6 +38,7 @@ import logging
 import random
 import threading
 import time
+from dataclasses import dataclass
 
 import can
 import canopen
@@ -55,24 +56,64 @@ _NMT_PRE_OPERATIONAL = 127
 _NMT_RESET_NODE = 0x81
 _NMT_ENTER_PRE_OPERATIONAL = 0x80
 
-#: Error register bits (notes: bit0 generic, bit1 current, bit2 voltage, bit3 temperature,
-#: bit4 communication, bit5 device profile, bit7 motion).
-_ERROR_REGISTER_BITS: tuple[tuple[int, int, int], ...] = (
-    (0xF000, 0x2000, 0x02),
-    (0xF000, 0x3000, 0x04),
-    (0xF000, 0x4000, 0x08),
-    (0xFF00, 0x8100, 0x10),
-    (0xFF00, 0x8600, 0x80),
-    (0xFF00, 0x7300, 0x20),
-)
+_NMT_RESET_COMMUNICATION = 0x82
 
 
-def _error_register_for(code: int) -> int:
-    register = 0x01
-    for mask, value, bit in _ERROR_REGISTER_BITS:
-        if code & mask == value:
-            register |= bit
-    return register
+@dataclass(frozen=True)
+class FirmwareProfile:
+    """What a firmware version of the EPOS does differently (firmware specification, firmware
+    version history).
+
+    Attributes:
+        software_version: 0x2003 sub 1.
+        hardware_version: 0x2003 sub 2 (621xh = EPOS 24/5).
+        application_number: 0x2003 sub 3 (non-zero: application specific firmware).
+        tpdo_loss_probability: chance that a TPDO is silently not sent (before 2033h: "sporadic
+            losing of TxSDO, RxPDO or TxPDO" at higher bus load), seeded.
+    """
+
+    software_version: int
+    hardware_version: int = eod.HARDWARE_EPOS_24_5 | 0x1
+    application_number: int = 0
+    tpdo_loss_probability: float = 0.0
+
+    @property
+    def heartbeat_consumer(self) -> bool:
+        """0x1016 exists and the PDO COB-ID valid bit is evaluated (from 2030h)."""
+        return self.software_version >= eod.FIRMWARE_HEARTBEAT_CONSUMER
+
+    @property
+    def i2t_status_bit(self) -> bool:
+        """Statusword bit 11 "internal limit active" (from 2032h)."""
+        return self.software_version >= eod.FIRMWARE_I2T_STATUS_BIT
+
+
+#: Firmware profiles of the simulated drive, by software version name.
+FIRMWARE_PROFILES: dict[str, FirmwareProfile] = {
+    '2024h': FirmwareProfile(0x2024, hardware_version=0x6210, tpdo_loss_probability=0.01),
+    '2030h': FirmwareProfile(0x2030, tpdo_loss_probability=0.01),
+    '2032h': FirmwareProfile(0x2032, tpdo_loss_probability=0.01),
+    '2033h': FirmwareProfile(0x2033),
+    '2033h-70/10': FirmwareProfile(0x2033, hardware_version=0x6410),
+}
+
+#: Objects that may only change while the power stage is disabled ("changes are only in
+#: disable state supported"); a change of the sensor ones raises 0x7320 until a fault reset.
+_DISABLED_ONLY = {(eod.MOTOR_TYPE, 0), (eod.MOTOR_DATA, eod.MOTOR_POLE_PAIRS_SUB),
+                  (eod.MISC_CONFIG, 0), (eod.ENCODER, eod.ENCODER_PULSE_NUMBER_SUB),
+                  (eod.ENCODER, eod.ENCODER_SENSOR_TYPE_SUB)}
+_SENSOR_OBJECTS = {(eod.ENCODER, eod.ENCODER_PULSE_NUMBER_SUB),
+                   (eod.ENCODER, eod.ENCODER_SENSOR_TYPE_SUB)}
+#: Receive-only objects: the EDS (maxon-70_10.eds, access "rww") does not allow them in a TPDO,
+#: although the firmware specification's TPDO mapping tables list 0x2078 sub 1.
+_EDS_RECEIVE_ONLY = {(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB)}
+#: Objects only a TPDO may carry (read-only actual values and the statusword).
+_TRANSMIT_ONLY = {(eod.STATUSWORD, 0), (eod.POSITION_ACTUAL, 0), (eod.VELOCITY_ACTUAL, 0),
+                  (eod.CURRENT_ACTUAL, 0)}
+_RECEIVE_ONLY = {(eod.CURRENT_SETPOINT, 0), (eod.CONTROLWORD, 0)}
+#: Statusword of "Measure Init" (x1xx xxx1 x011 0011): the drive measures the motor at its first
+#: enable after power-on before reaching Operation Enabled.
+_STATUSWORD_MEASURE_INIT = 0x4133
 
 
 class SimEpos:
@@ -90,6 +131,15 @@ class SimEpos:
             response time plus the bus; 0 = sent from the SYNC callback).
         tpdo_jitter_s: each TPDO frame is delayed by a further uniform random 0..jitter (seeded
             by ``seed``); frames still leave in order, as from one CAN controller's queue.
+        firmware: a :data:`FIRMWARE_PROFILES` name or a :class:`FirmwareProfile`.
+        eds_strict: PDO mappability as the EDS has it (0x2078 sub 1 receive-only) instead of the
+            firmware specification's tables.
+        motor_pole_pairs, motor_type: the PHYSICAL motor (EC 45 flat: 8 pole pairs, EC motor
+            10); a drive configured otherwise fails commutation at enable (0xFF08).
+        commissioned: start with the drive holding the physical configuration (encoder lines,
+            pole pairs, current limits of ``scaling``) instead of maxon's factory defaults
+            (pole pairs 1, encoder 500 lines, motor type 10).
+        measure_init_s: duration of "Measure Init" at the first enable after power-on.
     """
 
     def __init__(
@@ -103,6 +153,12 @@ class SimEpos:
         tpdo_delay_s: float = 0.0,
         tpdo_jitter_s: float = 0.0,
         seed: int = 0,
+        firmware: str | FirmwareProfile = '2033h',
+        eds_strict: bool = False,
+        motor_pole_pairs: int = 8,
+        motor_type: int = 10,
+        commissioned: bool = False,
+        measure_init_s: float = 0.0,
     ) -> None:
         if not cycle_period_s > 0:
             raise ValueError(f'cycle_period_s must be > 0, got {cycle_period_s!r}')
@@ -125,7 +181,19 @@ class SimEpos:
         self.scaling = scaling or DriveScaling()
         self.cycle_period_s = float(cycle_period_s)
         self.brake_output_mask = 1 << brake_output_bit
+        #: Digital output (1..4) whose pin drives the brake MOSFET: with the factory 0x2079
+        #: (output n = function 16 - n) the one that carries ``brake_output_bit``.
+        self.brake_output_pin = 16 - brake_output_bit if 12 <= brake_output_bit <= 15 else 1
+        self.firmware = (FIRMWARE_PROFILES[firmware] if isinstance(firmware, str)
+                         else firmware)
+        self.eds_strict = bool(eds_strict)
+        self.motor_pole_pairs = int(motor_pole_pairs)
+        self.motor_type = int(motor_type)
+        self.measure_init_s = float(measure_init_s)
+        self._measure_init_done = measure_init_s <= 0
+        self._measure_init_until_s: float | None = None
         self.object_dictionary = eod.build_epos_od(node_id)
+        self._commissioned = bool(commissioned)
 
         # --- fault-injection switches (tests set these directly)
         #: When True, Enable Operation leaves the drive in Switched On.
@@ -136,6 +204,8 @@ class SimEpos:
         #: edge of controlword bit 7) re-enters FAULT with the same EMCY instead of clearing it.
         self.persistent_fault: int | None = None
         self._sdo_aborts: dict[tuple[int, int], int] = {}
+        #: Writes accepted per (index, subindex), for tests ("write only what differs").
+        self.sdo_writes: list[tuple[int, int, int]] = []
         self._heartbeat_stopped = False
 
         # --- drive state
@@ -175,8 +245,21 @@ class SimEpos:
         self.network.connect()
         self.node = canopen.LocalNode(self.node_id, self.object_dictionary)
         self.network.add_node(self.node)
+        if self._commissioned:
+            sc = self.scaling
+            for (index, sub), value in {
+                (eod.ENCODER, eod.ENCODER_PULSE_NUMBER_SUB): int(sc.encoder_lines_per_rev),
+                (eod.MOTOR_DATA, eod.MOTOR_POLE_PAIRS_SUB): self.motor_pole_pairs,
+                (eod.MOTOR_DATA, eod.MOTOR_CONTINUOUS_CURRENT_SUB):
+                    int(sc.continuous_current_limit_ma),
+                (eod.MOTOR_DATA, eod.MOTOR_OUTPUT_CURRENT_LIMIT_SUB):
+                    int(sc.output_current_limit_ma),
+                (eod.MOTOR_TYPE, 0): self.motor_type,
+            }.items():
+                self._store(index, sub, value)
         self.node.add_read_callback(self._on_read)
         self.node.add_write_callback(self._on_write)
+        self.network.subscribe(0x000, self._on_nmt)
         self.network.subscribe(0x80, self._on_sync)
         self._refresh_rpdo_subscriptions()
         self.node.nmt.send_command(_NMT_RESET_NODE)  # state 0 -> boot-up frame 0x700+id [0]
@@ -220,8 +303,10 @@ class SimEpos:
     @property
     def statusword(self) -> int:
         """Statusword the drive reports now."""
+        if self._measure_init_until_s is not None:
+            return _STATUSWORD_MEASURE_INIT
         word = eod.STATUSWORD_OF_STATE[self._state]
-        if self._current_limit_active():
+        if self._current_limit_active() and self.firmware.i2t_status_bit:
             word |= eod.SW_INTERNAL_LIMIT_BIT
         return word
 
@@ -251,10 +336,19 @@ class SimEpos:
         """Digital output state word (0x2078 sub 1 after masking)."""
         return self._outputs
 
+    def output_pin_high(self, pin: int) -> bool:
+        """Level of digital output ``pin`` (1..4): the state bit of the function 0x2079
+        assigns to it, inverted when that function's polarity bit (0x2078 sub 3) is set."""
+        function = self._data(eod.DIGITAL_OUTPUT_CONFIG, pin)
+        bit = 1 << function
+        polarity = self._data(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_POLARITY_SUB)
+        return bool(self._outputs & bit) != bool(polarity & bit)
+
     @property
     def brake_engaged(self) -> bool:
-        """Brake output energised (= KEB COMBINORM locked)."""
-        return bool(self._outputs & self.brake_output_mask)
+        """The brake coil's pin is high (= KEB COMBINORM locked): what the brake really does,
+        not the state word."""
+        return self.output_pin_high(self.brake_output_pin)
 
     @property
     def position_quadcounts(self) -> int:
@@ -263,9 +357,14 @@ class SimEpos:
 
     @property
     def velocity_rpm(self) -> int:
-        """Velocity actual in integer motor rpm."""
+        """Velocity actual 0x606C in motor rpm as the EPOS measures it: whole quadcounts per
+        ms (60000 / (4 lines) rpm steps, 15 rpm at 1000 lines) unless 0x2008 bit 3 selects the
+        pulse-time measurement (then 1 rpm)."""
         rpm = self.scaling.output_rad_s_to_motor_rpm(self.shaft.actuator_velocity_rad_s)
-        return int(round(rpm))
+        if self._data(eod.MISC_CONFIG, 0) & eod.MISC_CONFIG_PULSE_TIME_VELOCITY_BIT:
+            return int(round(rpm))
+        step_rpm = 60000.0 / (4 * self.scaling.encoder_lines_per_rev)
+        return int(round(round(rpm / step_rpm) * step_rpm))
 
     @property
     def error_register(self) -> int:
@@ -290,6 +389,11 @@ class SimEpos:
             period_ms = int(self.node.sdo[eod.PRODUCER_HEARTBEAT].raw)
             if period_ms > 0:
                 self.node.nmt.start_heartbeat(period_ms)
+
+    def preset(self, index: int, subindex: int, value: int) -> None:
+        """Store ``value`` in the drive as if configured earlier (e.g. with EPOS Studio)."""
+        with self._lock:
+            self._store(index, subindex, value)
 
     def abort_sdo_on(self, index: int, subindex: int = 0, code: int = 0x06090030) -> None:
         """Answer every SDO read or write of ``index:subindex`` with abort ``code``."""
@@ -325,9 +429,10 @@ class SimEpos:
 
     def _enter_fault(self, code: int) -> None:
         self._state = DriveState.FAULT
+        self._measure_init_until_s = None
         self._setpoint_ma = 0
         self._current_ma = 0
-        self._error_register = _error_register_for(code)
+        self._error_register = eod.emcy_error_register(code)
         self._error_history = ([code] + self._error_history)[:5]
         self._send_emcy(code, self._error_register)
 
@@ -346,6 +451,9 @@ class SimEpos:
         if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
             if rising_reset and self.persistent_fault is not None:
                 self._enter_fault(self.persistent_fault)  # the cause is still there
+            elif rising_reset and self._error_history and \
+                    self._error_history[0] in eod.EMCY_NEEDS_RESET_COMMUNICATION:
+                pass  # CAN passive: only NMT reset communication recovers
             elif rising_reset:
                 self._state = DriveState.SWITCH_ON_DISABLED
                 self._error_register = 0
@@ -376,13 +484,42 @@ class SimEpos:
         elif cw & 0x000F == 0x000F:  # enable operation
             if state in (DriveState.SWITCHED_ON, DriveState.QUICK_STOP_ACTIVE,
                          DriveState.OPERATION_ENABLED) and not self.refuse_enable:
-                self._state = DriveState.OPERATION_ENABLED
+                if state is not DriveState.OPERATION_ENABLED and not self._commutation_ok():
+                    self._enter_fault(0xFF08)  # rotor angle not found: wrong motor data
+                    return
+                if not self._measure_init_done and self._measure_init_until_s is None:
+                    self._measure_init_until_s = time.monotonic() + self.measure_init_s
+                    return
+                if self._measure_init_until_s is None:
+                    self._state = DriveState.OPERATION_ENABLED
         self._power_stage_update()
+
+    def _commutation_ok(self) -> bool:
+        return (self._data(eod.MOTOR_DATA, eod.MOTOR_POLE_PAIRS_SUB) == self.motor_pole_pairs
+                and self._data(eod.MOTOR_TYPE, 0) == self.motor_type)
+
+    def _store(self, index: int, subindex: int, value: int) -> None:
+        assert self.node is not None
+        var = self.object_dictionary[index]
+        if not isinstance(var, canopen.objectdictionary.ODVariable):
+            var = var[subindex]
+        self.node.data_store.setdefault(index, {})[subindex] = bytes(var.encode_raw(value))
+
+    def _mappable(self, index: int, subindex: int, receive: bool) -> bool:
+        var = self.object_dictionary[index]
+        if not isinstance(var, canopen.objectdictionary.ODVariable):
+            var = var[subindex]
+        if not var.pdo_mappable:
+            return False
+        key = (index, subindex)
+        if receive:
+            return key not in _TRANSMIT_ONLY
+        return key not in _RECEIVE_ONLY and not (self.eds_strict and key in _EDS_RECEIVE_ONLY)
 
     def _check_pdo_write(self, index: int, subindex: int, value: int) -> None:
         assert self.node is not None
         if self.node.nmt.state == 'OPERATIONAL':
-            raise SdoAbortedError(0x08000022)  # remap only in pre-operational (notes)
+            raise SdoAbortedError(0x0F00FFC0)  # maxon: wrong NMT state (remap in pre-op only)
         is_map = eod.RPDO_MAP <= index < eod.RPDO_MAP + eod.N_PDO or (
             eod.TPDO_MAP <= index < eod.TPDO_MAP + eod.N_PDO
         )
@@ -406,7 +543,8 @@ class SimEpos:
                     var = var[obj_sub]
             except KeyError:
                 raise SdoAbortedError(0x06040041) from None
-            if not var.pdo_mappable or len(var) != bits:
+            receive = eod.RPDO_MAP <= index < eod.RPDO_MAP + eod.N_PDO
+            if not self._mappable(obj_index, obj_sub, receive) or len(var) != bits:
                 raise SdoAbortedError(0x06040041)
 
     def _on_write(self, index: int, subindex: int, od: object, data: bytes) -> None:
@@ -414,10 +552,26 @@ class SimEpos:
         with self._lock:
             if (index, subindex) in self._sdo_aborts:
                 raise SdoAbortedError(self._sdo_aborts[(index, subindex)])
+            if index == eod.CONSUMER_HEARTBEAT and not self.firmware.heartbeat_consumer:
+                raise SdoAbortedError(0x06020000)  # the object exists from 2030h
             var = self.object_dictionary[index]
             if not isinstance(var, canopen.objectdictionary.ODVariable):
                 var = var[subindex]
             value = var.decode_raw(bytes(data))
+            key = (index, subindex)
+            if key in _DISABLED_ONLY:
+                if self._state in (DriveState.OPERATION_ENABLED, DriveState.QUICK_STOP_ACTIVE):
+                    raise SdoAbortedError(0x08000022)
+                changed = self._data(index, subindex) != value
+                if key == (eod.ENCODER, eod.ENCODER_PULSE_NUMBER_SUB) and not 16 <= value <= 7500:
+                    raise SdoAbortedError(0x06090030)
+                if key in _SENSOR_OBJECTS and changed:
+                    # the position sensor supervision sees the changed resolution until reset
+                    self._store(index, subindex, value)
+                    self.sdo_writes.append((index, subindex, value))
+                    self._enter_fault(0x7320)
+                    return
+            self.sdo_writes.append((index, subindex, value))
             if 0x1400 <= index <= 0x1BFF:
                 self._check_pdo_write(index, subindex, value)
                 if _is_rpdo_comm(index) and subindex == 1:
@@ -437,9 +591,6 @@ class SimEpos:
                 self._outputs = (self._outputs & ~self._output_mask) | (value & self._output_mask)
             elif index == eod.DIGITAL_OUTPUTS and subindex == eod.DIGITAL_OUTPUTS_MASK_SUB:
                 self._output_mask = value
-            elif index == eod.ENCODER and subindex == eod.ENCODER_PULSE_NUMBER_SUB:
-                if not 16 <= value <= 7500:
-                    raise SdoAbortedError(0x06090030)
             elif index == eod.ERROR_HISTORY and subindex == 0:
                 if value != 0:
                     raise SdoAbortedError(0x06090030)
@@ -457,6 +608,13 @@ class SimEpos:
         with self._lock:
             if (index, subindex) in self._sdo_aborts:
                 raise SdoAbortedError(self._sdo_aborts[(index, subindex)])
+            if index == eod.CONSUMER_HEARTBEAT and not self.firmware.heartbeat_consumer:
+                raise SdoAbortedError(0x06020000)
+            if index == eod.VERSION:
+                fw = self.firmware
+                return {eod.VERSION_SOFTWARE_SUB: fw.software_version,
+                        eod.VERSION_HARDWARE_SUB: fw.hardware_version,
+                        eod.VERSION_APPLICATION_NUMBER_SUB: fw.application_number}.get(subindex, 0)
             if index == eod.STATUSWORD:
                 return self.statusword
             if index == eod.MODES_OF_OPERATION_DISPLAY:
@@ -542,7 +700,8 @@ class SimEpos:
             for n in range(eod.N_PDO):
                 cob = self._data(eod.TPDO_COMM + n, 1)
                 ttype = self._data(eod.TPDO_COMM + n, 2)
-                if cob & eod.PDO_NOT_VALID or not 1 <= ttype <= 240:
+                if (cob & eod.PDO_NOT_VALID and self.firmware.heartbeat_consumer) \
+                        or not 1 <= ttype <= 240:
                     continue
                 if self._sync_count % ttype:
                     continue
@@ -551,10 +710,40 @@ class SimEpos:
                     for index, subindex, bits in self._mapping(eod.TPDO_MAP + n)
                 )
                 self.tpdo_log.append((self._sync_count, cob & 0x7FF, payload))
+                if self._rng.random() < self.firmware.tpdo_loss_probability:
+                    continue  # firmware before 2033h: sporadically lost at bus load
                 self._transmit_tpdo(cob & 0x7FF, payload)
             torque = self.output_torque_nm
             brake = self.brake_engaged
         self.shaft.advance(torque, brake, self.cycle_period_s)
+
+    def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        if len(data) < 2 or data[1] not in (0, self.node_id):
+            return
+        if data[0] not in (_NMT_RESET_COMMUNICATION, _NMT_RESET_NODE):
+            return
+        threading.Thread(target=self._reset_communication, daemon=True).start()
+
+    def _reset_communication(self) -> None:
+        """NMT reset communication: communication objects back to their defaults (the
+        bridge's PDO mapping and heartbeats are gone), CAN errors cleared, boot-up, pre-op."""
+        assert self.node is not None
+        with self._lock:
+            for index in list(self.node.data_store):
+                if 0x1000 <= index <= 0x1FFF:
+                    del self.node.data_store[index]
+            self._hb_consumer = None
+            self._latched_rpdo.clear()
+            self.node.nmt.stop_heartbeat()
+            if self._state is DriveState.FAULT and self._error_history and \
+                    self._error_history[0] in eod.EMCY_NEEDS_RESET_COMMUNICATION:
+                self._state = DriveState.SWITCH_ON_DISABLED
+                self._error_register = 0
+                self._error_history = self._error_history[1:]
+                self._send_emcy(0x0000, 0)
+            self._refresh_rpdo_subscriptions()
+            self.node.nmt.send_command(_NMT_RESET_NODE)
+            self.node.nmt.send_command(_NMT_ENTER_PRE_OPERATIONAL)
 
     def _transmit_tpdo(self, cob_id: int, payload: bytes) -> None:
         assert self.network is not None
@@ -595,6 +784,13 @@ class SimEpos:
     def _monitor_loop(self) -> None:
         while not self._stop.wait(0.002):
             with self._lock:
+                until = self._measure_init_until_s
+                if until is not None and time.monotonic() >= until:
+                    self._measure_init_until_s = None
+                    self._measure_init_done = True
+                    if self._state is DriveState.SWITCHED_ON and self._controlword & 0xF == 0xF:
+                        self._state = DriveState.OPERATION_ENABLED
+                        self._power_stage_update()
                 hb = self._hb_consumer
                 if hb is None or hb[0] is None:
                     continue  # DS-301: monitoring starts with the first heartbeat received

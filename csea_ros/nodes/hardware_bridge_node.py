@@ -667,6 +667,8 @@ class HardwareBridgeNode(Node):
 
     # -- set-up ---------------------------------------------------------------------------------
     def _maybe_start(self) -> None:
+        if self.drive is not None:
+            self.drive.keep_alive()  # this timer is the loop until the loop starts
         n = self.pub_js.get_subscription_count()
         late = time.monotonic() > self._start_deadline
         if n >= self._start_subs or late:

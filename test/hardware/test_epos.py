@@ -81,9 +81,10 @@ def test_bring_up_frames(driver: EposDriver, sim: SimEpos, sniffer: Sniffer) -> 
     assert w[(0x1800, 1)] == struct.pack('<I', 0x181)
     assert w[(0x1801, 1)] == struct.pack('<I', 0x281)
     assert w[(0x1802, 1)] == struct.pack('<I', 0x80000381)  # unused PDOs disabled
-    # controlword: fault reset edge, then Shutdown -> Switch On -> Enable Operation
+    # controlword: disable voltage (motor data only while disabled), fault reset edge, then
+    # Shutdown -> Switch On -> Enable Operation
     cws = [struct.unpack('<H', d)[0] for i, s, d in writes if i == 0x6040]
-    assert cws == [0x0000, 0x0080, 0x0000, 0x0006, 0x0007, 0x000F]
+    assert cws == [0x0000, 0x0000, 0x0080, 0x0000, 0x0006, 0x0007, 0x000F]
     # order: mapping done before NMT start; power stage enabled after NMT start, last
     sdo_idx = [k for k, m in enumerate(frames) if m.arbitration_id == SDO_RX]
     start_idx = next(k for k, m in enumerate(frames) if m.arbitration_id == 0 and
@@ -128,7 +129,8 @@ def test_cycle_torque_in_feedback_out(driver: EposDriver, sim: SimEpos, shaft: R
     res = 2 * math.pi / (4000 * 160)
     assert feedback[-1].position_quadcounts == round(theta / res)
     assert feedback[-1].actuator_angle_rad == pytest.approx(round(theta / res) * res)
-    rpm = round(omega * 160 * 60 / (2 * math.pi))
+    # 0x606C counts whole quadcounts per ms: 60000 / 4000 = 15 rpm steps at 1000 lines
+    rpm = round(omega * 160 * 60 / (2 * math.pi) / 15) * 15
     assert feedback[-1].velocity_rpm == rpm
     assert feedback[-1].actuator_velocity_rad_s == pytest.approx(rpm * 2 * math.pi / 60 / 160)
     # a known shaft state comes back with the right scaling and quantisation
@@ -136,8 +138,8 @@ def test_cycle_torque_in_feedback_out(driver: EposDriver, sim: SimEpos, shaft: R
     fb = driver.cycle(0.0)
     assert fb.position_quadcounts == round(1.0 / res) == 101859
     assert abs(fb.actuator_angle_rad - 1.0) <= res / 2
-    assert fb.velocity_rpm == 764
-    assert fb.actuator_velocity_rad_s == pytest.approx(764 * 2 * math.pi / 60 / 160)
+    assert fb.velocity_rpm == 765  # 763.9 rpm -> 51 quadcounts / ms
+    assert fb.actuator_velocity_rad_s == pytest.approx(765 * 2 * math.pi / 60 / 160)
 
 
 def test_current_clamped_to_peak_limit(driver: EposDriver, sim: SimEpos) -> None:
@@ -180,7 +182,7 @@ def test_emcy_over_current_named_and_safe(driver: EposDriver, sim: SimEpos,
     assert driver.fault.code == 0x2310 and driver.fault.name == 'over-current'
     assert driver.fault.source == 'emcy'
     emcy = sniffer.with_id(0x81)
-    assert emcy[0][:3] == b'\x10\x23\x03'  # code LE, error register generic + current
+    assert emcy[0][:3] == b'\x10\x23\x02'  # code LE, error register: current (EPOS table)
     with pytest.raises(EposFaultError, match='over-current'):
         driver.cycle(3.0)
     assert sim.current_actual_ma == 0
@@ -344,7 +346,8 @@ def test_sim_drive_rejects_bad_writes(driver: EposDriver, sim: SimEpos) -> None:
     assert info.value.abort_code == 0x06090030
     with pytest.raises(EposSdoError) as info:
         driver.sdo_write(0x1A00, 0, 0)  # remap while operational
-    assert info.value.abort_code == 0x08000022
+    assert info.value.abort_code == 0x0F00FFC0  # maxon: wrong NMT state
+    assert 'wrong NMT state' in str(info.value)
     with pytest.raises(EposSdoError) as info:
         driver.sdo_write(0x6041, 0, 0)  # statusword is read-only
     assert info.value.abort_code == 0x06010002
