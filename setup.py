@@ -17,6 +17,7 @@ PACKAGE = 'csea_ros'
 # the test that checks the ament layout agree.
 EXECUTABLES = {
     'csea-sim': 'csea_ros.cli.sim:main',
+    'csea-bridge': 'csea_ros.cli.bridge:main',
     'fit_gait': 'csea_ros.cli.fit_gait:main',
     'gait_phase': 'csea_ros.nodes.gait_phase_node:main',
     'reference': 'csea_ros.nodes.reference_node:main',

@@ -354,7 +354,10 @@ class EposDriver:
         drive.shutdown()
     """
 
-    def __init__(self, config: EposConfig) -> None:
+    def __init__(self, config: EposConfig, read_only: bool = False) -> None:
+        #: read_only: SDO uploads only (commissioning check): every write, NMT command and
+        #: heartbeat is refused, the safe state does nothing, close() sends no frame.
+        self.read_only = read_only
         self.config = config
         self.scaling = config.scaling
         self.network: canopen.Network | None = None
@@ -524,6 +527,8 @@ class EposDriver:
         """Write an object by SDO (expedited), encoded with the project dictionary."""
         if self.node is None:
             raise EposStateError('not connected')
+        if self.read_only:
+            raise EposStateError(f'read-only driver: write 0x{index:04X}:{subindex:02X} refused')
         var = self._var(index, subindex)
         self.keep_alive()
         try:
@@ -578,6 +583,8 @@ class EposDriver:
         On any failure the driver enters the safe state, latches a 'bring-up' fault and
         re-raises the error (EposSdoError, EposStateError or EposValueError).
         """
+        if self.read_only:
+            raise EposStateError('read-only driver: no bring-up')
         self.connect()
         try:
             with self._io_lock:
@@ -914,7 +921,7 @@ class EposDriver:
         stalled loop silences the heartbeat and the drive's consumer (0x1016) switches the
         power stage off within the consumer time.
         """
-        if not self._master_hb_on or self.network is None:
+        if not self._master_hb_on or self.network is None or self.read_only:
             return
         now = time.monotonic()
         if now < self._master_hb_next_s:
@@ -1183,6 +1190,9 @@ class EposDriver:
     # ------------------------------------------------------------------ safe state / shutdown
     def enter_safe_state(self, reason: str) -> None:
         """Current 0, safe-state hooks (brake policy), controlword Shutdown.  Best effort."""
+        if self.read_only:  # never enabled anything; a check must not write
+            self.safe_state_log.append(f'read-only: safe state not applied ({reason})')
+            return
         with self._io_lock:
             self.safe_state_log.append(f'enter safe state: {reason}')
             self._enabled = False
@@ -1225,7 +1235,7 @@ class EposDriver:
 
     def shutdown(self) -> None:
         """Orderly disable: current 0, brake per policy, Shutdown, NMT pre-operational."""
-        if self.node is None or self._hb_last_s is None:
+        if self.node is None or self._hb_last_s is None or self.read_only:
             return
         with self._io_lock:
             self.enter_safe_state('shutdown')
