@@ -10,18 +10,22 @@ Bring-up order (:meth:`EposDriver.bring_up`), chosen so the power stage is enabl
 mode and current limits are written AND read back:
 
 1. connect, NMT enter pre-operational (0x000 [0x80, id]);
-2. device type 0x1000 must be a DSP-402 drive;
+2. device type 0x1000 must be a DSP-402 drive; identity (0x1018 sub 1, 0x2003): refused unless
+   an EPOS 24/5 (621xh) with firmware >= ``min_firmware`` (never below 2030h);
 3. heartbeat: drive producer 0x1017, master producer (COB-ID 0x700 + master id) and the drive's
    consumer 0x1016 sub 1 watching the master; wait for the first drive heartbeat.  The master
    heartbeat is sent from the caller's thread (:meth:`EposDriver.keep_alive`, also called by
    ``cycle()`` and every SDO transfer), never by a timer, so a hung loop stops it;
-4. fault reset: controlword 0x0000 then 0x0080 (rising edge of bit 7), statusword must leave FAULT;
-5. modes of operation 0x6060 = -3 (current), read back 0x6061; motor data 0x6410 sub 1/2;
-   encoder lines 0x2210 sub 1; digital output mask 0x2078 sub 2 and state sub 1; setpoint 0;
+4. motor and sensor data (0x6402, 0x6410 sub 1..3, 0x2210 sub 1) read with the power stage
+   off (controlword 0), only what differs written, all verified;
+5. fault reset: controlword 0x0000 then 0x0080 (rising edge of bit 7), statusword must leave FAULT
+   (it also clears the 0x7320 a changed encoder resolution raises); output assignment 0x2079 and
+   polarity 0x2078 sub 3 checked; modes of operation 0x6060 = -3 (current), read back 0x6061;
+   digital output mask 0x2078 sub 2 and state sub 1; setpoint 0;
 6. PDO mapping (transmission type 1 = on SYNC): RPDO1 = current setpoint 0x2030, controlword
    0x6040, digital outputs 0x2078 sub 1; TPDO1 = statusword 0x6041, position 0x6064;
    TPDO2 = velocity 0x606C, current 0x6078 (+ digital outputs 0x2078 sub 1 read-back when
-   ``map_output_readback``: check on the real drive that the object is TPDO-mappable);
+   ``map_output_readback``; dropped when the drive refuses it, abort 0x06040041);
    PDOs 2..4 / 3..4 disabled;
 7. NMT start (operational);
 8. controlword Shutdown 0x06 -> Ready to Switch On, Switch On 0x07 -> Switched On, Enable
