@@ -344,6 +344,21 @@ class ConfigCheck:
 SafeStateHook = Callable[[], None]
 
 
+class _PendingSync:
+    """A SYNC sent and not yet answered (or given up) by both TPDOs."""
+
+    __slots__ = ('seq', 'sent_s', 'values', 'resolved')
+
+    def __init__(self, seq: int, sent_s: float) -> None:
+        self.seq = seq
+        self.sent_s = sent_s
+        self.values: list[tuple[int, ...] | None] = [None, None]
+        self.resolved = [False, False]  # frame received or known lost
+
+    def missing(self) -> int:
+        return self.resolved.count(False)
+
+
 # ------------------------------------------------------------------ the driver
 class EposDriver:
     """Master-side driver of one EPOS in current mode; implements
@@ -368,14 +383,10 @@ class EposDriver:
         self.node: canopen.RemoteNode | None = None
         self._io_lock = threading.RLock()
         self._fb_cond = threading.Condition()
-        # SYNC matching: the drive answers SYNCs in order, one frame per TPDO per SYNC, so each
-        # TPDO frame belongs to the oldest SYNC still waiting for that TPDO (the EPOS has no
-        # SYNC counter, DS-301 V4.02).  _pending[slot]: (seq, sent_s) awaiting that TPDO.
+        # SYNC matching (the EPOS has no SYNC counter, DS-301 V4.02): the SYNCs sent and not
+        # yet answered by both TPDOs, oldest first; see _match_tpdo
         self._sync_seq = 0
-        self._pending: list[collections.deque[tuple[int, float]]] = [collections.deque(),
-                                                                     collections.deque()]
-        self._partial: dict[int, list[tuple[int, ...] | None]] = {}
-        self._sync_sent_s: dict[int, float] = {}
+        self._pending: collections.deque[_PendingSync] = collections.deque()
         #: newest SYNC answered by both TPDOs: (seq, sent_s, tpdo1 values, tpdo2 values)
         self._complete: tuple[int, float, tuple[int, ...], tuple[int, ...]] | None = None
         self._resync = False
@@ -827,31 +838,45 @@ class EposDriver:
         return on_tpdo
 
     def _match_tpdo(self, slot: int, values: tuple[int, ...], now: float) -> None:
-        queue = self._pending[slot]
-        # a frame overdue past tpdo_lost_after_s for the oldest SYNC is taken as the answer to
-        # a newer SYNC when one is waiting: the oldest one's frame was lost
+        """Assign one TPDO frame (slot 0 = TPDO1, 1 = TPDO2) to the SYNC it answers.
+
+        The drive answers SYNCs in order and, per SYNC, sends TPDO1 before TPDO2 (one transmit
+        queue).  So a frame belongs to the oldest SYNC still lacking that TPDO; a TPDO2 for a
+        SYNC without its TPDO1 means that TPDO1 was lost, a TPDO1 for a later SYNC means the
+        TPDO2s of the earlier ones were lost.  A SYNC with a frame still missing after
+        ``tpdo_lost_after_s`` is given up when a newer one waits (whole answer lost).
+        """
+        pending = self._pending
         lost_after = self.config.tpdo_lost_after_s
         assert lost_after is not None
-        while len(queue) > 1 and now - queue[0][1] > lost_after:
-            queue.popleft()
-            self.feedback_counters['lost'] += 1
-        if not queue:
+        while len(pending) > 1 and now - pending[0].sent_s > lost_after:
+            self.feedback_counters['lost'] += pending.popleft().missing()
+        target = next((p for p in pending if not p.resolved[slot]), None)
+        if target is None:
             # answers no SYNC we sent: an earlier match was wrong, distrust the next cycle
             self.feedback_counters['stray'] += 1
             self._resync = True
             return
-        seq, sent_s = queue.popleft()
-        if seq != self._waiting_seq:
+        if slot == 1 and not target.resolved[0]:
+            target.resolved[0] = True  # its TPDO1 would have come first: lost
+            self.feedback_counters['lost'] += 1
+        if slot == 0:
+            for older in pending:
+                if older is target:
+                    break
+                if not older.resolved[1]:
+                    older.resolved[1] = True  # its TPDO2 would have come before this: lost
+                    self.feedback_counters['lost'] += 1
+        target.values[slot] = values
+        target.resolved[slot] = True
+        if target.seq != self._waiting_seq:
             self.feedback_counters['late'] += 1
-        partial = self._partial.get(seq)
-        if partial is None:
-            return
-        partial[slot] = values
-        if partial[0] is not None and partial[1] is not None:
-            del self._partial[seq]
-            self._sync_sent_s.pop(seq, None)
-            if self._complete is None or seq > self._complete[0]:
-                self._complete = (seq, sent_s, partial[0], partial[1])
+        first, second = target.values
+        if first is not None and second is not None and (
+                self._complete is None or target.seq > self._complete[0]):
+            self._complete = (target.seq, target.sent_s, first, second)
+        while pending and all(pending[0].resolved):
+            pending.popleft()
 
     def fault_reset_drive(self) -> None:
         """Controlword 0x0000 then 0x0080 (rising edge of bit 7); statusword must leave FAULT."""
@@ -1073,10 +1098,7 @@ class EposDriver:
             seq = self._sync_seq
             now = time.monotonic()
             self._prune_pending(now)
-            for queue in self._pending:
-                queue.append((seq, now))
-            self._partial[seq] = [None, None]
-            self._sync_sent_s[seq] = now
+            self._pending.append(_PendingSync(seq, now))
             self._waiting_seq = seq if waiting else None
         self.network.sync.transmit()
         return seq
@@ -1085,21 +1107,12 @@ class EposDriver:
         """Forget SYNCs whose TPDOs are overdue beyond ``tpdo_lost_after_s`` (lost frames)."""
         lost_after = self.config.tpdo_lost_after_s
         assert lost_after is not None
-        for queue in self._pending:
-            while queue and now - queue[0][1] > lost_after:
-                queue.popleft()
-                self.feedback_counters['lost'] += 1
-        oldest = min((q[0][0] for q in self._pending if q), default=self._sync_seq + 1)
-        for seq in [k for k in self._partial if k < oldest]:
-            del self._partial[seq]
-            self._sync_sent_s.pop(seq, None)
+        while self._pending and now - self._pending[0].sent_s > lost_after:
+            self.feedback_counters['lost'] += self._pending.popleft().missing()
 
     def _reset_sync_matching(self) -> None:
         with self._fb_cond:
-            for queue in self._pending:
-                queue.clear()
-            self._partial.clear()
-            self._sync_sent_s.clear()
+            self._pending.clear()
             self._complete = None
             self._resync = False
 

@@ -10,7 +10,7 @@ from hw_helpers import RigidShaft
 
 from csea_ros.hardware.can_timing import FeedbackBudget, frame_bits_worst_case
 from csea_ros.hardware.epos import EposConfig, EposDriver, EposStateError
-from csea_ros.hardware.sim_epos import SimEpos
+from csea_ros.hardware.sim_epos import FirmwareProfile, SimEpos
 from csea_ros.hardware.units import DriveScaling
 
 TPDO1, TPDO2 = 0x181, 0x281
@@ -101,6 +101,29 @@ def test_jitter_feedback_is_from_its_own_sync_or_stale(channel: str, moving_shaf
         fresh, stale = check_matching(feedback, sim_answers(sim))
         assert fresh > 0 and stale > 0  # both cases exercised
         assert drv.feedback_counters['late'] > 0
+    finally:
+        drv.close()
+        sim.stop()
+
+
+def test_lost_tpdos_never_shift_or_mix_the_feedback(channel: str, moving_shaft: RigidShaft
+                                                    ) -> None:
+    """Frames lost as on firmware before 2033h ("sporadic losing of TxPDO"): the cycle that
+    lost one is stale, the next ones are fresh again, and nothing pairs two SYNCs."""
+    lossy = FirmwareProfile(0x2033, tpdo_loss_probability=0.05)
+    sim = SimEpos(channel, moving_shaft, firmware=lossy, seed=3).start()
+    cfg = EposConfig(channel=channel, heartbeat_consumer_time_s=0.4, feedback_timeout_s=0.01,
+                     max_missed_feedback=10_000)
+    drv = EposDriver(cfg)
+    try:
+        drv.bring_up()
+        feedback = run_cycles(drv, 300, 5.0)
+        fresh, stale = check_matching(feedback, sim_answers(sim))
+        assert drv.feedback_counters['lost'] > 0 and stale > 0
+        # each lost frame costs its own cycle only (5 % of 2 frames: ~10 % of the cycles; a
+        # shift after a loss would make every later cycle stale)
+        assert stale <= 3 * drv.feedback_counters['lost']
+        assert all(fb.fresh for fb in feedback[-20:]) or fresh > 0.8 * len(feedback)
     finally:
         drv.close()
         sim.stop()
