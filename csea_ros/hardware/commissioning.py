@@ -8,6 +8,7 @@ thing to run on a rig (``csea-bridge check``).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 from csea_ros.hardware import epos_od as eod
@@ -131,6 +132,16 @@ def check_drive(driver: EposDriver) -> CommissioningReport:
         add(f'  consumer 0x1016: {exc}')
 
     add('')
+    # SDO round trip: adapter + host + drive service time, the measurable part of the budget
+    times_us = []
+    for _ in range(10):
+        t0 = time.perf_counter()
+        driver.sdo_read(eod.STATUSWORD)
+        times_us.append((time.perf_counter() - t0) * 1e6)
+    times_us.sort()
+    add(f'SDO round trip (10 reads of 0x6041): min {times_us[0]:.0f} us, median '
+        f'{times_us[5]:.0f} us, max {times_us[-1]:.0f} us (two frames, adapter and host both '
+        "ways and the drive's SDO service: compare with the assumed terms below)")
     budget = cfg.feedback_budget
     assert budget is not None and cfg.feedback_timeout_s is not None
     add(f'feedback timeout {cfg.feedback_timeout_s * 1e3:.2f} ms; SYNC round-trip budget:')

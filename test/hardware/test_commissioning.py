@@ -44,6 +44,7 @@ def test_check_factory_fresh_drive(channel: str, sniffer: Sniffer, capsys) -> No
     assert 'TPDO2 COB-ID' in out and 'remapped at bring-up' in out
     assert 'verdict: the bridge can drive this drive' in out
     assert 'bring-up would change: pole pairs 1 -> 8' in out
+    assert 'SDO round trip (10 reads of 0x6041)' in out
     assert_no_writes(sniffer, sim)
 
 
