@@ -390,6 +390,11 @@ class SimEpos:
             if period_ms > 0:
                 self.node.nmt.start_heartbeat(period_ms)
 
+    def stored(self, index: int, subindex: int = 0) -> int:
+        """Value the drive holds for ``index:subindex`` (its own view, no SDO)."""
+        with self._lock:
+            return int(self._data(index, subindex))
+
     def preset(self, index: int, subindex: int, value: int) -> None:
         """Store ``value`` in the drive as if configured earlier (e.g. with EPOS Studio)."""
         with self._lock:

@@ -18,6 +18,7 @@ from csea_ros.hardware.epos import (
     EposConfig,
     EposDriver,
     EposIdentityError,
+    EposSdoError,
     EposValueError,
 )
 from csea_ros.hardware.epos_od import DriveState
@@ -101,10 +102,10 @@ def test_other_epos_hardware_refused(make) -> None:
 # ------------------------------------------------------------------ gap 4: motor data
 def test_factory_fresh_drive_is_configured_while_disabled(make, sniffer: Sniffer) -> None:
     sim, drv = make()  # maxon factory defaults: 1 pole pair, 500 lines, 5 A / 10 A
-    assert sim._data(0x6410, 3) == 1 and sim._data(0x2210, 1) == 500
+    assert sim.stored(0x6410, 3) == 1 and sim.stored(0x2210, 1) == 500
     drv.bring_up()
     assert sim.state is DriveState.OPERATION_ENABLED  # commutation found (no 0xFF08)
-    assert sim._data(0x6410, 3) == 8 and sim._data(0x2210, 1) == 1000
+    assert sim.stored(0x6410, 3) == 8 and sim.stored(0x2210, 1) == 1000
     assert {(c.index, c.subindex) for c in drv.config_written} == MOTOR_KEYS - {(0x6402, 0)}
     # the changed resolution raised 0x7320 on the drive; the fault reset after it cleared it
     assert 0x7320 in sim.emcys_sent and drv.fault is None
@@ -139,10 +140,10 @@ def test_wrong_pole_pairs_fail_commutation_in_sim(make) -> None:
 def test_motor_data_only_while_disabled(make) -> None:
     sim, drv = make(commissioned=True)
     drv.bring_up()
-    with pytest.raises(EposValueError.__mro__[1]) as info:  # EposSdoError
+    with pytest.raises(EposSdoError) as info:
         drv.sdo_write(0x6410, 3, 4)
-    assert getattr(info.value, 'abort_code', None) == 0x08000022
-    assert sim._data(0x6410, 3) == 8
+    assert info.value.abort_code == 0x08000022
+    assert sim.stored(0x6410, 3) == 8
 
 
 def test_max_speed_in_current_mode_is_uint16() -> None:
