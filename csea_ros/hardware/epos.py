@@ -1,7 +1,8 @@
 """EPOS 24/5 driver (CANopen master side) on ``canopen`` over ``python-can``.
 
-Facts used here come from ``/work/shared/notes/hardware-facts.md`` (maxon "EPOS Firmware
-Specification" 798675-03 and "EPOS Communication Guide"): DSP-402 controlword / statusword,
+Facts used here come from maxon's "EPOS Firmware Specification" (document 798675-03, April
+2010), the "EPOS Communication Guide" and the "Application Note Device Programming" (what was
+checked: ``csea_ros/hardware/README.md``): DSP-402 controlword / statusword,
 current mode -3 with setpoint 0x2030 in mA, motor data 0x6410, encoder lines 0x2210 sub 1,
 digital outputs 0x2078, heartbeat 0x1016 / 0x1017, EMCY 0x80 + id, SYNC 0x80, PDO remap only in
 pre-operational, "SDO is for configuration, PDO + SYNC for the cyclic loop".

@@ -1,11 +1,12 @@
 """Project-owned object dictionary of the EPOS 24/5 (first generation) and DSP-402 helpers.
 
-No EDS for the 24/5 is public (``/work/shared/notes/hardware-facts.md``), so the objects the
-bridge uses are built here in code and shared by the master (:class:`~.epos.EposDriver`, as the
+maxon's public EDS is for the 70/10 (``maxon-70_10.eds``; python-canopen needs a DOMAIN entry
+removed to load it) and lists far more than the bridge needs, so the objects the bridge uses are
+built here in code and shared by the master (:class:`~.epos.EposDriver`, as the
 ``RemoteNode`` dictionary) and the simulated drive (:class:`~.sim_epos.SimEpos`, as the
 ``LocalNode`` dictionary).  Object indices, types and meanings follow maxon's "EPOS Firmware
-Specification" (doc 798675-03, 2010) as summarised in the notes; anything not listed there is
-left out on purpose.
+Specification" (doc 798675-03, 2010), types checked against the EDS; anything the bridge does
+not use is left out on purpose.
 
 Also here: controlword commands, statusword decoding (DSP-402 state machine), EMCY error code
 names and SDO abort code names, so that every module reports the same words.

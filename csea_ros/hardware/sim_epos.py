@@ -1,8 +1,8 @@
 """A simulated EPOS 24/5 on python-can's ``virtual`` bus, speaking real CANopen frames.
 
 The drive is a :class:`canopen.LocalNode` on its own :class:`canopen.Network` attached to the same
-virtual channel as the master (``/work/shared/notes/hardware-facts.md``, "Simulating the drive and
-the bus in tests"; the pattern of python-canopen's own ``test/test_local.py``).  What it does:
+virtual channel as the master (the pattern of python-canopen's own ``test/test_local.py``; Linux
+vcan is not available on the test machines).  What it does:
 
 - object dictionary: :func:`csea_ros.hardware.epos_od.build_epos_od` (shared with the master);
 - NMT slave (boot-up frame, pre-operational / operational / stopped), heartbeat producer 0x1017
