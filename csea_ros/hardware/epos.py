@@ -1,7 +1,8 @@
 """EPOS 24/5 driver (CANopen master side) on ``canopen`` over ``python-can``.
 
-Facts used here come from ``/work/shared/notes/hardware-facts.md`` (maxon "EPOS Firmware
-Specification" 798675-03 and "EPOS Communication Guide"): DSP-402 controlword / statusword,
+Facts used here come from maxon's "EPOS Firmware Specification" (document 798675-03, April
+2010), the "EPOS Communication Guide" and the "Application Note Device Programming" (what was
+checked: ``csea_ros/hardware/README.md``): DSP-402 controlword / statusword,
 current mode -3 with setpoint 0x2030 in mA, motor data 0x6410, encoder lines 0x2210 sub 1,
 digital outputs 0x2078, heartbeat 0x1016 / 0x1017, EMCY 0x80 + id, SYNC 0x80, PDO remap only in
 pre-operational, "SDO is for configuration, PDO + SYNC for the cyclic loop".
@@ -10,16 +11,22 @@ Bring-up order (:meth:`EposDriver.bring_up`), chosen so the power stage is enabl
 mode and current limits are written AND read back:
 
 1. connect, NMT enter pre-operational (0x000 [0x80, id]);
-2. device type 0x1000 must be a DSP-402 drive;
+2. device type 0x1000 must be a DSP-402 drive; identity (0x1018 sub 1, 0x2003): refused unless
+   an EPOS 24/5 (621xh) with firmware >= ``min_firmware`` (never below 2030h);
 3. heartbeat: drive producer 0x1017, master producer (COB-ID 0x700 + master id) and the drive's
-   consumer 0x1016 sub 1 watching the master; wait for the first drive heartbeat;
-4. fault reset: controlword 0x0000 then 0x0080 (rising edge of bit 7), statusword must leave FAULT;
-5. modes of operation 0x6060 = -3 (current), read back 0x6061; motor data 0x6410 sub 1/2;
-   encoder lines 0x2210 sub 1; digital output mask 0x2078 sub 2 and state sub 1; setpoint 0;
+   consumer 0x1016 sub 1 watching the master; wait for the first drive heartbeat.  The master
+   heartbeat is sent from the caller's thread (:meth:`EposDriver.keep_alive`, also called by
+   ``cycle()`` and every SDO transfer), never by a timer, so a hung loop stops it;
+4. motor and sensor data (0x6402, 0x6410 sub 1..3, 0x2210 sub 1) read with the power stage
+   off (controlword 0), only what differs written, all verified;
+5. fault reset: controlword 0x0000 then 0x0080 (rising edge of bit 7), statusword must leave FAULT
+   (it also clears the 0x7320 a changed encoder resolution raises); output assignment 0x2079 and
+   polarity 0x2078 sub 3 checked; modes of operation 0x6060 = -3 (current), read back 0x6061;
+   digital output mask 0x2078 sub 2 and state sub 1; setpoint 0;
 6. PDO mapping (transmission type 1 = on SYNC): RPDO1 = current setpoint 0x2030, controlword
    0x6040, digital outputs 0x2078 sub 1; TPDO1 = statusword 0x6041, position 0x6064;
    TPDO2 = velocity 0x606C, current 0x6078 (+ digital outputs 0x2078 sub 1 read-back when
-   ``map_output_readback``: check on the real drive that the object is TPDO-mappable);
+   ``map_output_readback``; dropped when the drive refuses it, abort 0x06040041);
    PDOs 2..4 / 3..4 disabled;
 7. NMT start (operational);
 8. controlword Shutdown 0x06 -> Ready to Switch On, Switch On 0x07 -> Switched On, Enable
@@ -49,6 +56,7 @@ from us faults through its own consumer 0x1016 and switches its power stage off.
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import threading
@@ -62,6 +70,7 @@ from canopen.objectdictionary import ODVariable
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from csea_ros.hardware import epos_od as eod
+from csea_ros.hardware.can_timing import FeedbackBudget
 from csea_ros.hardware.epos_od import DriveState
 from csea_ros.hardware.units import DriveScaling
 
@@ -70,6 +79,7 @@ logger = logging.getLogger(__name__)
 _NMT_STATE_CODES = {'PRE-OPERATIONAL': 127, 'OPERATIONAL': 5, 'STOPPED': 4}
 _NMT_START = 0x01
 _NMT_ENTER_PRE_OPERATIONAL = 0x80
+_NMT_RESET_COMMUNICATION = 0x82
 #: DSP-402 device profile number in the low 16 bits of 0x1000.
 _DSP402_PROFILE = 402
 
@@ -102,6 +112,10 @@ class EposValueError(EposError):
     """The drive answered with a value that is out of range or differs from what was written."""
 
 
+class EposIdentityError(EposValueError):
+    """The drive is not one the bridge can drive safely (hardware, firmware, vendor)."""
+
+
 class EposFaultError(EposError):
     """A drive fault is latched; the driver is in the safe state."""
 
@@ -130,8 +144,9 @@ class DriveFault:
 class DriveFeedback:
     """One cycle's feedback, raw drive units and SI at the gear output.
 
-    ``fresh`` is False when the TPDOs answering this cycle's SYNC did not arrive in time; the
-    values are then the last ones received (``stamp_s`` tells their age, monotonic clock).
+    ``fresh`` is True only when TPDO1 and TPDO2 both answer THIS cycle's SYNC.  Otherwise the
+    values are the newest complete pair that answered one earlier SYNC (``sync_seq`` says which;
+    ``stamp_s`` is when that SYNC was sent, monotonic clock), never a mix of two SYNCs.
     """
 
     stamp_s: float
@@ -146,6 +161,7 @@ class DriveFeedback:
     actuator_velocity_rad_s: float
     motor_torque_nm: float
     current_limit_active: bool
+    sync_seq: int = -1
 
 
 @dataclass(frozen=True)
@@ -163,11 +179,26 @@ class EposConfig:
         heartbeat_consumer_time_s: loss detection time on both sides (0x1016, master monitor).
         sdo_timeout_s: SDO response timeout.
         state_timeout_s: timeout of each controlword transition.
-        feedback_timeout_s: how long :meth:`EposDriver.cycle` waits for the TPDOs.
+        feedback_timeout_s: how long :meth:`EposDriver.cycle` waits for the TPDOs; None = the
+            ``feedback_budget`` total.  Below the budget's bus time it is refused.
+        feedback_budget: bus, drive and host timing of one SYNC round trip
+            (:class:`~.can_timing.FeedbackBudget`).
+        tpdo_lost_after_s: a TPDO still missing this long after its SYNC counts as lost (so
+            later frames are matched to later SYNCs); must exceed any real TPDO latency.
+            None = max(20 ms, 2 x feedback_timeout_s).
         max_missed_feedback: consecutive cycles without fresh feedback before a fault.
         digital_output_mask: 0x2078 sub 2, outputs the master may change (A..D = 0xF000).
         map_output_readback: map 0x2078 sub 1 into TPDO2 to confirm the outputs every cycle.
         max_speed_rpm: feedback above this motor speed is rejected as out of range.
+        motor_type: 0x6402 (10 = EC motor sinusoidal commutation; factory default 10).
+        motor_pole_pairs: 0x6410 sub 3 (EC 45 flat: 8; factory default 1).
+        min_firmware: lowest 0x2003 software version accepted (2033h: no sporadic PDO loss;
+            never below 2030h, which brought the heartbeat consumer 0x1016).
+        output_assignment: (digital output, function) pairs 0x2079 must hold; function 15 =
+            general purpose A (factory: output 1 = A, 2 = B, 3 = C, 4 = D).
+        output_polarity: 0x2078 sub 3 expected within ``digital_output_mask`` (1 = inverted).
+        measure_init_timeout_s: how long Enable Operation may stay in "Measure Init" (motor
+            measurement at the first enable after power-on) on top of ``state_timeout_s``.
     """
 
     channel: str
@@ -180,11 +211,19 @@ class EposConfig:
     heartbeat_consumer_time_s: float = 0.1
     sdo_timeout_s: float = 0.3
     state_timeout_s: float = 0.3
-    feedback_timeout_s: float = 0.05
+    feedback_timeout_s: float | None = None
+    feedback_budget: FeedbackBudget | None = None
+    tpdo_lost_after_s: float | None = None
     max_missed_feedback: int = 3
     digital_output_mask: int = 0xF000
     map_output_readback: bool = True
     max_speed_rpm: int = 25000
+    motor_type: int = 10
+    motor_pole_pairs: int = 8
+    min_firmware: int = eod.FIRMWARE_PDO_LOSS_FIXED
+    output_assignment: tuple[tuple[int, int], ...] = ((1, 15),)
+    output_polarity: int = 0x0000
+    measure_init_timeout_s: float = 2.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.channel, str) or not self.channel:
@@ -195,8 +234,17 @@ class EposConfig:
                 raise ValueError(f'EposConfig.{name} must be in 1..127, got {value!r}')
         if self.node_id == self.master_node_id:
             raise ValueError('EposConfig.master_node_id must differ from node_id')
+        if self.feedback_budget is None:
+            object.__setattr__(self, 'feedback_budget', FeedbackBudget(
+                bitrate=self.bitrate if self.interface != 'virtual' else 1_000_000,
+                tpdo_bytes=(6, 8 if self.map_output_readback else 6)))
+        assert self.feedback_budget is not None
+        if self.feedback_timeout_s is None:
+            object.__setattr__(self, 'feedback_timeout_s', self.feedback_budget.total_s)
+        if self.tpdo_lost_after_s is None and isinstance(self.feedback_timeout_s, (int, float)):
+            object.__setattr__(self, 'tpdo_lost_after_s', max(0.02, 2 * self.feedback_timeout_s))
         for name in ('heartbeat_period_s', 'heartbeat_consumer_time_s', 'sdo_timeout_s',
-                     'state_timeout_s', 'feedback_timeout_s'):
+                     'state_timeout_s', 'feedback_timeout_s', 'tpdo_lost_after_s'):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise ValueError(f'EposConfig.{name} must be positive and finite, got {value!r}')
@@ -206,6 +254,13 @@ class EposConfig:
         if self.heartbeat_consumer_time_s <= self.heartbeat_period_s:
             raise ValueError('EposConfig.heartbeat_consumer_time_s must exceed '
                              'heartbeat_period_s')
+        assert self.feedback_timeout_s is not None and self.tpdo_lost_after_s is not None
+        if self.feedback_timeout_s < self.feedback_budget.wire_s:
+            raise ValueError(f'EposConfig.feedback_timeout_s {self.feedback_timeout_s!r} s is '
+                             'shorter than the frames of one SYNC round trip need on the bus '
+                             f'({self.feedback_budget.wire_s * 1e6:.0f} us)')
+        if self.tpdo_lost_after_s < self.feedback_timeout_s:
+            raise ValueError('EposConfig.tpdo_lost_after_s must be >= feedback_timeout_s')
         if not isinstance(self.max_missed_feedback, int) or self.max_missed_feedback < 1:
             raise ValueError('EposConfig.max_missed_feedback must be an integer >= 1, '
                              f'got {self.max_missed_feedback!r}')
@@ -215,12 +270,94 @@ class EposConfig:
                              f'got {self.digital_output_mask!r}')
         if not isinstance(self.bitrate, int) or self.bitrate <= 0:
             raise ValueError(f'EposConfig.bitrate must be a positive integer, got {self.bitrate!r}')
+        if self.motor_type not in eod.MOTOR_TYPE_NAMES:
+            raise ValueError(f'EposConfig.motor_type must be one of '
+                             f'{sorted(eod.MOTOR_TYPE_NAMES)}, got {self.motor_type!r}')
+        if not isinstance(self.motor_pole_pairs, int) or not 1 <= self.motor_pole_pairs <= 255:
+            raise ValueError('EposConfig.motor_pole_pairs must be in 1..255, '
+                             f'got {self.motor_pole_pairs!r}')
+        if not isinstance(self.min_firmware, int) or \
+                self.min_firmware < eod.FIRMWARE_HEARTBEAT_CONSUMER:
+            raise ValueError('EposConfig.min_firmware must be >= 0x2030 (heartbeat consumer), '
+                             f'got {self.min_firmware!r}')
+        for pin, function in self.output_assignment:
+            if not 1 <= pin <= 4 or not 0 <= function <= 15:
+                raise ValueError('EposConfig.output_assignment entries must be (output 1..4, '
+                                 f'function 0..15), got {(pin, function)!r}')
+        if not 0 <= self.output_polarity <= 0xFFFF:
+            raise ValueError('EposConfig.output_polarity must be a 16-bit value')
+        if not self.measure_init_timeout_s >= 0:
+            raise ValueError('EposConfig.measure_init_timeout_s must be >= 0')
         if not isinstance(self.max_speed_rpm, int) or self.max_speed_rpm <= 0:
             raise ValueError('EposConfig.max_speed_rpm must be a positive integer, '
                              f'got {self.max_speed_rpm!r}')
 
 
+@dataclass(frozen=True)
+class DriveIdentity:
+    """What the drive says it is: 0x1018 sub 1 and 0x2003 sub 1..4."""
+
+    vendor_id: int
+    software_version: int
+    hardware_version: int
+    application_number: int
+    application_version: int
+
+    @property
+    def hardware_name(self) -> str:
+        return eod.HARDWARE_FAMILIES.get(self.hardware_version & 0xFFF0,
+                                         f'unknown hardware 0x{self.hardware_version:04X}')
+
+    def describe(self) -> str:
+        return (f'{self.hardware_name} (hardware 0x{self.hardware_version:04X}), firmware '
+                f'{self.software_version:04X}h, application {self.application_number:04X}h/'
+                f'{self.application_version:04X}h, vendor 0x{self.vendor_id:08X}')
+
+
+@dataclass(frozen=True)
+class ConfigCheck:
+    """One configuration object: what the bridge expects, what the drive holds, and whether the
+    bridge writes it (``writable``, while disabled) or refuses the drive when it differs."""
+
+    name: str
+    index: int
+    subindex: int
+    expected: int | None
+    actual: int | None
+    writable: bool
+
+    @property
+    def differs(self) -> bool:
+        return self.expected is not None and self.actual != self.expected
+
+    def describe(self, write_verb: str = 'WOULD WRITE') -> str:
+        where = f'0x{self.index:04X}:{self.subindex:02X}'
+        exp = '-' if self.expected is None else str(self.expected)
+        if not self.differs:
+            verdict = 'ok' if self.expected is not None else 'not checked'
+        elif self.writable:
+            verdict = f'{write_verb} {exp}'
+        else:
+            verdict = 'REFUSED (change it on the drive / in EPOS Studio)'
+        return f'{self.name:<32} {where}  drive {self.actual}  expected {exp}  {verdict}'
+
+
 SafeStateHook = Callable[[], None]
+
+
+class _PendingSync:
+    """A SYNC sent and not yet answered (or given up) by both TPDOs."""
+
+    __slots__ = ('seq', 'sent_s', 'values', 'resolved')
+
+    def __init__(self, seq: int, sent_s: float) -> None:
+        self.seq = seq
+        self.sent_s = sent_s
+        self.values: list[tuple[int, ...] | None] = [None, None]
+        self.resolved = [False, False]  # frame received or known lost
+
+    def missing(self) -> int:
+        return self.resolved.count(False)
 
 
 # ------------------------------------------------------------------ the driver
@@ -237,15 +374,27 @@ class EposDriver:
         drive.shutdown()
     """
 
-    def __init__(self, config: EposConfig) -> None:
+    def __init__(self, config: EposConfig, read_only: bool = False) -> None:
+        #: read_only: SDO uploads only (commissioning check): every write, NMT command and
+        #: heartbeat is refused, the safe state does nothing, close() sends no frame.
+        self.read_only = read_only
         self.config = config
         self.scaling = config.scaling
         self.network: canopen.Network | None = None
         self.node: canopen.RemoteNode | None = None
         self._io_lock = threading.RLock()
         self._fb_cond = threading.Condition()
-        self._tpdo_count = [0, 0]
-        self._tpdo_values: list[tuple[float, tuple[int, ...]] | None] = [None, None]
+        # SYNC matching (the EPOS has no SYNC counter, DS-301 V4.02): the SYNCs sent and not
+        # yet answered by both TPDOs, oldest first; see _match_tpdo
+        self._sync_seq = 0
+        self._pending: collections.deque[_PendingSync] = collections.deque()
+        #: newest SYNC answered by both TPDOs: (seq, sent_s, tpdo1 values, tpdo2 values)
+        self._complete: tuple[int, float, tuple[int, ...], tuple[int, ...]] | None = None
+        self._resync = False
+        #: Frames that came after their cycle gave up, SYNCs whose TPDO never came, frames
+        #: that matched no SYNC (a sign of a frame later than ``tpdo_lost_after_s``).
+        self.feedback_counters = {'late': 0, 'lost': 0, 'stray': 0}
+        self._waiting_seq: int | None = None
         self._controlword = 0
         self._outputs = 0
         self._outputs_readback: int | None = None
@@ -261,10 +410,26 @@ class EposDriver:
         self._expected_nmt_since_s = 0.0
         self._reachable = True
         self._tpdo_callbacks_added = False
-        self._master_hb: canopen.network.PeriodicMessageTask | None = None
+        # master heartbeat: sent from the caller's thread (keep_alive), never by a timer
+        self._master_hb_on = False
+        self._master_hb_next_s = 0.0
         self._monitor: threading.Thread | None = None
         self._stop = threading.Event()
         self._wake = threading.Event()
+        #: Identity read at bring-up (None before).
+        self.identity: DriveIdentity | None = None
+        #: Motor / sensor configuration as found at the last bring-up (before any write).
+        self.config_checks: list[ConfigCheck] = []
+        #: Objects written at the last bring-up because the drive held another value.
+        self.config_written: list[ConfigCheck] = []
+        #: 0x2078 sub 1 is in TPDO2 (False: the drive refused it, read-back by SDO only).
+        self.output_readback_mapped = False
+        #: Resolution of 0x606C: 60000 / (4 lines) rpm, 1 rpm with 0x2008 bit 3.
+        self.velocity_resolution_rpm: float | None = None
+        self._has_i2t_bit = True
+        self._configuring = False
+        self._needs_reset_communication = False
+        self._bootup = threading.Event()
         #: One line per safe-state step: what was done and whether it worked.
         self.safe_state_log: list[str] = []
         #: All faults seen, oldest first.
@@ -301,12 +466,20 @@ class EposDriver:
         kwargs: dict[str, object] = {'interface': cfg.interface, 'channel': cfg.channel}
         if cfg.interface != 'virtual':
             kwargs['bitrate'] = cfg.bitrate
+        budget = cfg.feedback_budget
+        assert budget is not None and cfg.feedback_timeout_s is not None
+        if cfg.feedback_timeout_s < budget.total_s:
+            logger.warning('EPOS %d: feedback_timeout_s %.2f ms is below the SYNC round-trip '
+                           'budget %.2f ms (%s): expect stale feedback', cfg.node_id,
+                           cfg.feedback_timeout_s * 1e3, budget.total_s * 1e3,
+                           '; '.join(budget.describe()))
         bus = can.Bus(**kwargs)
         self.network = canopen.Network(bus)
         # notifier wake-up period: bounds how long disconnect() waits (default 1 s)
         self.network.NOTIFIER_CYCLE = 0.1
         self.network.connect()
         self.node = canopen.RemoteNode(cfg.node_id, eod.build_epos_od(cfg.node_id))
+        self._tpdo_callbacks_added = False  # a new node after close(): callbacks again
         self.node.sdo.RESPONSE_TIMEOUT = cfg.sdo_timeout_s
         self.network.add_node(self.node)
         self.node.emcy.add_callback(self._on_emcy)
@@ -353,8 +526,10 @@ class EposDriver:
         if self.node is None:
             raise EposStateError('not connected')
         var = self._var(index, subindex)
+        self.keep_alive()
         try:
-            data = self.node.sdo.upload(index, subindex)
+            with self._io_lock:  # one SDO transfer at a time (monitor thread, callers)
+                data = self.node.sdo.upload(index, subindex)
         except SdoAbortedError as exc:
             raise EposSdoError('read', index, subindex, exc.code) from exc
         except SdoCommunicationError as exc:
@@ -368,9 +543,13 @@ class EposDriver:
         """Write an object by SDO (expedited), encoded with the project dictionary."""
         if self.node is None:
             raise EposStateError('not connected')
+        if self.read_only:
+            raise EposStateError(f'read-only driver: write 0x{index:04X}:{subindex:02X} refused')
         var = self._var(index, subindex)
+        self.keep_alive()
         try:
-            self.node.sdo.download(index, subindex, var.encode_raw(value))
+            with self._io_lock:
+                self.node.sdo.download(index, subindex, var.encode_raw(value))
         except SdoAbortedError as exc:
             raise EposSdoError('write', index, subindex, exc.code) from exc
         except SdoCommunicationError as exc:
@@ -395,10 +574,15 @@ class EposDriver:
 
     def _wait_state(self, wanted: DriveState, what: str) -> None:
         deadline = time.monotonic() + self.config.state_timeout_s
+        measure_init_seen = False
         word, state = self.read_statusword()
         while state is not wanted:
             if state is DriveState.FAULT:
                 raise EposStateError(f'{what}: drive in FAULT (statusword 0x{word:04X})')
+            if eod.measure_init(word) and not measure_init_seen:
+                # first enable after power-on: the drive measures the motor first
+                measure_init_seen = True
+                deadline = max(deadline, time.monotonic() + self.config.measure_init_timeout_s)
             if time.monotonic() > deadline:
                 raise EposStateError(
                     f'{what}: drive did not reach {wanted.value!r} within '
@@ -415,6 +599,8 @@ class EposDriver:
         On any failure the driver enters the safe state, latches a 'bring-up' fault and
         re-raises the error (EposSdoError, EposStateError or EposValueError).
         """
+        if self.read_only:
+            raise EposStateError('read-only driver: no bring-up')
         self.connect()
         try:
             with self._io_lock:
@@ -439,6 +625,8 @@ class EposDriver:
         device_type = self.sdo_read(eod.DEVICE_TYPE)
         if device_type & 0xFFFF != _DSP402_PROFILE:
             raise EposValueError(f'device type 0x{device_type:08X} is not a DSP-402 drive')
+        self.identity = self.read_identity()
+        self._check_identity(self.identity)
         # heartbeat both ways
         period_ms = int(round(cfg.heartbeat_period_s * 1000))
         consumer_ms = int(round(cfg.heartbeat_consumer_time_s * 1000))
@@ -446,33 +634,145 @@ class EposDriver:
         self._write_verified(eod.PRODUCER_HEARTBEAT, 0, period_ms)
         self._start_master_heartbeat()
         self._write_verified(eod.CONSUMER_HEARTBEAT, 1, (cfg.master_node_id << 16) | consumer_ms)
+        # DS-301: the consumer starts watching with the first heartbeat it receives: send one now
+        self._master_hb_next_s = 0.0
+        self.keep_alive()
         deadline = time.monotonic() + cfg.heartbeat_consumer_time_s
         while self._hb_last_s is None:
             if time.monotonic() > deadline:
                 raise EposStateError('no heartbeat from the drive within '
                                      f'{cfg.heartbeat_consumer_time_s:.3f} s')
             time.sleep(0.002)
+            self.keep_alive()
         self._set_expected_nmt(_NMT_STATE_CODES['PRE-OPERATIONAL'])
+        # motor and sensor data: power stage off, compare, write only what differs, verify;
+        # then the fault reset, which also clears the 0x7320 a changed resolution raises
+        self._write_controlword(eod.CW_DISABLE_VOLTAGE)
+        self._configuring = True
+        try:
+            self._apply_motor_config()
+        finally:
+            self._configuring = False
         self.fault_reset_drive()
-        # mode, limits, encoder, outputs
+        output_checks = self.read_output_checks()
+        wrong = [c for c in output_checks if c.differs]
+        if wrong:
+            raise EposValueError('digital output configuration differs from EposConfig (the '
+                                 "brake output would not do what the bridge believes): "
+                                 + '; '.join(c.describe() for c in wrong))
+        # mode, outputs
         self._write_verified(eod.MODES_OF_OPERATION, 0, eod.MODE_CURRENT,
                              readback=(eod.MODES_OF_OPERATION_DISPLAY, 0))
-        sc = self.scaling
-        self._write_verified(eod.MOTOR_DATA, eod.MOTOR_CONTINUOUS_CURRENT_SUB,
-                             int(sc.continuous_current_limit_ma))
-        self._write_verified(eod.MOTOR_DATA, eod.MOTOR_OUTPUT_CURRENT_LIMIT_SUB,
-                             int(sc.output_current_limit_ma))
-        self._write_verified(eod.ENCODER, eod.ENCODER_PULSE_NUMBER_SUB,
-                             int(sc.encoder_lines_per_rev))
         self._write_verified(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_MASK_SUB,
                              cfg.digital_output_mask)
         self.sdo_write(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB, self._outputs)
         self._outputs_readback = self.sdo_read(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB)
         self.sdo_write(eod.CURRENT_SETPOINT, 0, 0)
         self._configure_pdos()
+        self._reset_sync_matching()
         self.node.nmt.send_command(_NMT_START)
         self._set_expected_nmt(_NMT_STATE_CODES['OPERATIONAL'])
         self._cyclic = True
+
+    # ------------------------------------------------------------------ identity / config
+    def read_identity(self) -> DriveIdentity:
+        """Vendor id 0x1018 sub 1 and version 0x2003 sub 1..4 (SDO, any NMT state but stopped)."""
+        return DriveIdentity(
+            vendor_id=self.sdo_read(eod.IDENTITY, 1),
+            software_version=self.sdo_read(eod.VERSION, eod.VERSION_SOFTWARE_SUB),
+            hardware_version=self.sdo_read(eod.VERSION, eod.VERSION_HARDWARE_SUB),
+            application_number=self.sdo_read(eod.VERSION, eod.VERSION_APPLICATION_NUMBER_SUB),
+            application_version=self.sdo_read(eod.VERSION, eod.VERSION_APPLICATION_VERSION_SUB),
+        )
+
+    def identity_problems(self, ident: DriveIdentity) -> list[str]:
+        """Why the bridge cannot drive this drive safely (empty: it can)."""
+        problems = []
+        if ident.vendor_id != eod.MAXON_VENDOR_ID:
+            problems.append(f'vendor 0x{ident.vendor_id:08X} is not maxon motor')
+        if ident.hardware_version & 0xFFF0 != eod.HARDWARE_EPOS_24_5:
+            problems.append(f'{ident.hardware_name} (hardware 0x{ident.hardware_version:04X}) '
+                            'is not an EPOS 24/5 (621xh): motor data and limits are for the 24/5')
+        if ident.application_number != 0:
+            problems.append(f'application specific firmware {ident.application_number:04X}h '
+                            'installed: its behaviour is not the documented one')
+        sw = ident.software_version
+        if sw < eod.FIRMWARE_HEARTBEAT_CONSUMER:
+            problems.append(f'firmware {sw:04X}h has no heartbeat consumer 0x1016 (from 2030h): '
+                            'the drive could not switch itself off when the master hangs')
+        elif sw < self.config.min_firmware:
+            problems.append(f'firmware {sw:04X}h is older than {self.config.min_firmware:04X}h '
+                            '(2033h fixed sporadic losing of RxPDO/TxPDO at higher bus load; '
+                            '2032h brought statusword bit 11); update the firmware or lower '
+                            'EposConfig.min_firmware knowingly')
+        return problems
+
+    def _check_identity(self, ident: DriveIdentity) -> None:
+        problems = self.identity_problems(ident)
+        if problems:
+            raise EposIdentityError(f'refusing {ident.describe()}: ' + '; '.join(problems))
+        self._has_i2t_bit = ident.software_version >= eod.FIRMWARE_I2T_STATUS_BIT
+        logger.info('EPOS %d: %s', self.config.node_id, ident.describe())
+
+    def _motor_targets(self) -> list[tuple[str, int, int, int]]:
+        cfg, sc = self.config, self.scaling
+        return [
+            ('motor type', eod.MOTOR_TYPE, 0, cfg.motor_type),
+            ('pole pairs', eod.MOTOR_DATA, eod.MOTOR_POLE_PAIRS_SUB, cfg.motor_pole_pairs),
+            ('continuous current limit (mA)', eod.MOTOR_DATA, eod.MOTOR_CONTINUOUS_CURRENT_SUB,
+             int(sc.continuous_current_limit_ma)),
+            ('output current limit (mA)', eod.MOTOR_DATA, eod.MOTOR_OUTPUT_CURRENT_LIMIT_SUB,
+             int(sc.output_current_limit_ma)),
+            ('encoder lines per turn', eod.ENCODER, eod.ENCODER_PULSE_NUMBER_SUB,
+             int(sc.encoder_lines_per_rev)),
+        ]
+
+    def read_motor_checks(self) -> list[ConfigCheck]:
+        """Motor and sensor data: the drive's values against the configuration (no writes)."""
+        checks = [ConfigCheck(name, index, sub, expected, self.sdo_read(index, sub), True)
+                  for name, index, sub, expected in self._motor_targets()]
+        checks.append(ConfigCheck('position sensor type', eod.ENCODER,
+                                  eod.ENCODER_SENSOR_TYPE_SUB, None,
+                                  self.sdo_read(eod.ENCODER, eod.ENCODER_SENSOR_TYPE_SUB), False))
+        checks.append(ConfigCheck('max speed in current mode (rpm)', eod.MOTOR_DATA,
+                                  eod.MOTOR_MAX_SPEED_SUB, None,
+                                  self.sdo_read(eod.MOTOR_DATA, eod.MOTOR_MAX_SPEED_SUB), False))
+        checks.append(ConfigCheck('miscellaneous configuration', eod.MISC_CONFIG, 0, None,
+                                  self.sdo_read(eod.MISC_CONFIG, 0), False))
+        return checks
+
+    def read_output_checks(self) -> list[ConfigCheck]:
+        """Output assignment 0x2079 and polarity 0x2078 sub 3 against the configuration."""
+        cfg = self.config
+        checks = [ConfigCheck(f'digital output {pin} function', eod.DIGITAL_OUTPUT_CONFIG, pin,
+                              function, self.sdo_read(eod.DIGITAL_OUTPUT_CONFIG, pin), False)
+                  for pin, function in cfg.output_assignment]
+        polarity = self.sdo_read(eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_POLARITY_SUB)
+        checks.append(ConfigCheck('output polarity (within mask)', eod.DIGITAL_OUTPUTS,
+                                  eod.DIGITAL_OUTPUTS_POLARITY_SUB,
+                                  cfg.output_polarity & cfg.digital_output_mask,
+                                  polarity & cfg.digital_output_mask, False))
+        return checks
+
+    def _apply_motor_config(self) -> None:
+        checks = self.read_motor_checks()
+        self.config_checks = checks
+        self.config_written = [c for c in checks if c.differs and c.writable]
+        for check in self.config_written:
+            logger.warning('EPOS %d: %s', self.config.node_id, check.describe('writing'))
+            self.sdo_write(check.index, check.subindex, check.expected)  # type: ignore[arg-type]
+        for check in checks:
+            if check.expected is None:
+                continue
+            got = self.sdo_read(check.index, check.subindex)
+            if got != check.expected:
+                raise EposValueError(f'{check.name} 0x{check.index:04X}:{check.subindex:02X} '
+                                     f'reads {got} after writing {check.expected}')
+        misc = next(c.actual for c in checks if c.index == eod.MISC_CONFIG)
+        lines = self.scaling.encoder_lines_per_rev
+        assert misc is not None
+        self.velocity_resolution_rpm = (
+            1.0 if misc & eod.MISC_CONFIG_PULSE_TIME_VELOCITY_BIT else 60000.0 / (4 * lines))
 
     def _set_expected_nmt(self, state: int | None) -> None:
         self._expected_nmt = state
@@ -480,15 +780,36 @@ class EposDriver:
 
     def _configure_pdos(self) -> None:
         assert self.node is not None
-        node_id = self.config.node_id
         layout: dict[str, dict[int, list[tuple[int, int]]]] = {
             'rpdo': {1: [(eod.CURRENT_SETPOINT, 0), (eod.CONTROLWORD, 0),
                          (eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB)]},
             'tpdo': {1: [(eod.STATUSWORD, 0), (eod.POSITION_ACTUAL, 0)],
                      2: [(eod.VELOCITY_ACTUAL, 0), (eod.CURRENT_ACTUAL, 0)]},
         }
-        if self.config.map_output_readback:
+        readback = self.config.map_output_readback
+        if readback:
             layout['tpdo'][2].append((eod.DIGITAL_OUTPUTS, eod.DIGITAL_OUTPUTS_STATE_SUB))
+        try:
+            self._write_pdo_layout(layout)
+        except EposSdoError as exc:
+            if not (readback and exc.abort_code == 0x06040041
+                    and exc.index == eod.TPDO_COMM + 1):
+                raise
+            # the EDS has 0x2078 sub 1 receive-only: confirm the outputs by SDO instead
+            logger.warning('EPOS %d: 0x2078:01 not TPDO-mappable (%s); output read-back by SDO '
+                           'only', self.config.node_id, exc)
+            layout['tpdo'][2].pop()
+            readback = False
+            self._write_pdo_layout(layout)
+        self.output_readback_mapped = readback
+        if not self._tpdo_callbacks_added:
+            for n in (1, 2):
+                self.node.tpdo[n].add_callback(self._make_tpdo_callback(n - 1))
+            self._tpdo_callbacks_added = True
+
+    def _write_pdo_layout(self, layout: dict[str, dict[int, list[tuple[int, int]]]]) -> None:
+        assert self.node is not None
+        node_id = self.config.node_id
         comm_index = eod.RPDO_COMM
         try:
             for kind, base in (('rpdo', 0x200), ('tpdo', 0x180)):
@@ -508,19 +829,55 @@ class EposDriver:
             raise EposSdoError('PDO mapping', comm_index, 0, exc.code) from exc
         except SdoCommunicationError as exc:
             raise EposSdoError('PDO mapping', comm_index, 0, None) from exc
-        if not self._tpdo_callbacks_added:
-            for n in (1, 2):
-                self.node.tpdo[n].add_callback(self._make_tpdo_callback(n - 1))
-            self._tpdo_callbacks_added = True
 
     def _make_tpdo_callback(self, slot: int) -> Callable[[object], None]:
         def on_tpdo(pdo_map: object) -> None:
             values = tuple(int(var.raw) for var in pdo_map)  # type: ignore[attr-defined]
             with self._fb_cond:
-                self._tpdo_values[slot] = (time.monotonic(), values)
-                self._tpdo_count[slot] += 1
+                self._match_tpdo(slot, values, time.monotonic())
                 self._fb_cond.notify_all()
         return on_tpdo
+
+    def _match_tpdo(self, slot: int, values: tuple[int, ...], now: float) -> None:
+        """Assign one TPDO frame (slot 0 = TPDO1, 1 = TPDO2) to the SYNC it answers.
+
+        The drive answers SYNCs in order and, per SYNC, sends TPDO1 before TPDO2 (one transmit
+        queue).  So a frame belongs to the oldest SYNC still lacking that TPDO; a TPDO2 for a
+        SYNC without its TPDO1 means that TPDO1 was lost, a TPDO1 for a later SYNC means the
+        TPDO2s of the earlier ones were lost.  A SYNC with a frame still missing after
+        ``tpdo_lost_after_s`` is given up when a newer one waits (whole answer lost).
+        """
+        pending = self._pending
+        lost_after = self.config.tpdo_lost_after_s
+        assert lost_after is not None
+        while len(pending) > 1 and now - pending[0].sent_s > lost_after:
+            self.feedback_counters['lost'] += pending.popleft().missing()
+        target = next((p for p in pending if not p.resolved[slot]), None)
+        if target is None:
+            # answers no SYNC we sent: an earlier match was wrong, distrust the next cycle
+            self.feedback_counters['stray'] += 1
+            self._resync = True
+            return
+        if slot == 1 and not target.resolved[0]:
+            target.resolved[0] = True  # its TPDO1 would have come first: lost
+            self.feedback_counters['lost'] += 1
+        if slot == 0:
+            for older in pending:
+                if older is target:
+                    break
+                if not older.resolved[1]:
+                    older.resolved[1] = True  # its TPDO2 would have come before this: lost
+                    self.feedback_counters['lost'] += 1
+        target.values[slot] = values
+        target.resolved[slot] = True
+        if target.seq != self._waiting_seq:
+            self.feedback_counters['late'] += 1
+        first, second = target.values
+        if first is not None and second is not None and (
+                self._complete is None or target.seq > self._complete[0]):
+            self._complete = (target.seq, target.sent_s, first, second)
+        while pending and all(pending[0].resolved):
+            pending.popleft()
 
     def fault_reset_drive(self) -> None:
         """Controlword 0x0000 then 0x0080 (rising edge of bit 7); statusword must leave FAULT."""
@@ -556,6 +913,9 @@ class EposDriver:
         """Clear a latched fault: reset the drive's fault (bit 7 edge) and the driver's latch.
         Call :meth:`enable` afterwards to resume; raises if the drive is unreachable."""
         with self._io_lock:
+            if self._needs_reset_communication:
+                self._reset_communication_and_configure()
+                return
             if self._fault is not None and self._fault.source == 'heartbeat':
                 self._start_master_heartbeat()
             self.fault_reset_drive()
@@ -565,20 +925,56 @@ class EposDriver:
             self._fault_handled.clear()
             self._missed_feedback = 0
 
+    def _reset_communication_and_configure(self) -> None:
+        """CAN passive (0x8120) is left only by NMT reset communication, which also drops the
+        PDO mapping and the heartbeats: so a full configuration follows (not enabled)."""
+        assert self.node is not None
+        self._set_expected_nmt(None)
+        self._bootup.clear()
+        self.node.nmt.send_command(_NMT_RESET_COMMUNICATION)
+        self.safe_state_log.append('NMT reset communication sent (CAN passive recovery)')
+        if not self._bootup.wait(self.config.state_timeout_s):
+            raise EposStateError('no boot-up frame after NMT reset communication within '
+                                 f'{self.config.state_timeout_s:.3f} s')
+        self._needs_reset_communication = False
+        self._configure()
+        self._missed_feedback = 0
+
     # ------------------------------------------------------------------ heartbeat
+    def keep_alive(self) -> None:
+        """Send the master heartbeat if one is due.  Call it from the control loop every
+        period (``cycle()`` and every SDO transfer call it too).
+
+        The heartbeat is deliberately NOT a timer: ``network.send_periodic`` on socketcan hands
+        the frame to the kernel's broadcast manager, which keeps sending while Python hangs,
+        and the drive would go on applying the last 0x2030 setpoint.  Sent from the loop, a
+        stalled loop silences the heartbeat and the drive's consumer (0x1016) switches the
+        power stage off within the consumer time.
+        """
+        if not self._master_hb_on or self.network is None or self.read_only:
+            return
+        now = time.monotonic()
+        if now < self._master_hb_next_s:
+            return
+        period = self.config.heartbeat_period_s
+        # a late call does not queue a burst: the next one is one period after this one
+        self._master_hb_next_s = max(self._master_hb_next_s + period, now + 0.5 * period)
+        try:
+            self.network.send_message(0x700 + self.config.master_node_id, bytes([5]))
+        except can.CanError as exc:  # bus gone: the drive's consumer will act
+            logger.warning('EPOS %d: master heartbeat not sent: %s', self.config.node_id, exc)
+
     def _start_master_heartbeat(self) -> None:
-        assert self.network is not None
-        self._stop_master_heartbeat()
-        self._master_hb = self.network.send_periodic(
-            0x700 + self.config.master_node_id, bytes([5]), self.config.heartbeat_period_s
-        )
+        self._master_hb_on = True
+        self._master_hb_next_s = 0.0
+        self.keep_alive()
 
     def _stop_master_heartbeat(self) -> None:
-        if self._master_hb is not None:
-            self._master_hb.stop()
-            self._master_hb = None
+        self._master_hb_on = False
 
     def _on_heartbeat(self, nmt_state: int) -> None:
+        if nmt_state == 0:
+            self._bootup.set()
         self._hb_last_s = time.monotonic()
         self._hb_state = nmt_state
         expected = self._expected_nmt
@@ -595,6 +991,14 @@ class EposDriver:
         if emcy.code & 0xFF00 == 0:
             logger.info('EPOS %d: EMCY error reset', self.config.node_id)
             return
+        if self._configuring and emcy.code == 0x7320:
+            # expected after changing the encoder resolution; the fault reset that follows
+            # the configuration clears it (and enable() checks the state again)
+            logger.info('EPOS %d: EMCY 0x7320 after a sensor configuration change',
+                        self.config.node_id)
+            return
+        if emcy.code in eod.EMCY_NEEDS_RESET_COMMUNICATION:
+            self._needs_reset_communication = True
         self._latch_fault(DriveFault('emcy', eod.emcy_name(emcy.code), emcy.code))
 
     def report_fault(self, source: str, name: str, code: int | None = None) -> None:
@@ -655,21 +1059,23 @@ class EposDriver:
             raise EposStateError('drive not enabled: call bring_up() / enable() first')
         limit = int(self.scaling.output_current_limit_ma)
         setpoint = max(-limit, min(limit, int(current_ma)))
+        self.keep_alive()
+        timeout_s = self.config.feedback_timeout_s
+        assert timeout_s is not None
         with self._io_lock:
-            with self._fb_cond:
-                seen = list(self._tpdo_count)
             self._send_rpdo(setpoint)
-            assert self.network is not None
-            self.network.sync.transmit()
-            deadline = time.monotonic() + self.config.feedback_timeout_s
+            seq = self._transmit_sync(waiting=True)
+            deadline = time.monotonic() + timeout_s
             with self._fb_cond:
-                while any(c <= s for c, s in zip(self._tpdo_count, seen, strict=True)):
+                while self._complete is None or self._complete[0] != seq:
                     remaining = deadline - time.monotonic()
                     if remaining <= 0:
                         break
                     self._fb_cond.wait(remaining)
-                fresh = all(c > s for c, s in zip(self._tpdo_count, seen, strict=True))
-                values = list(self._tpdo_values)
+                self._waiting_seq = None
+                complete = self._complete
+                fresh = complete is not None and complete[0] == seq and not self._resync
+                self._resync = False
         if fresh:
             self._missed_feedback = 0
         else:
@@ -678,11 +1084,38 @@ class EposDriver:
                 self._latch_fault(DriveFault(
                     'feedback', f'no TPDO for {self._missed_feedback} consecutive cycles'))
                 self._handle_fault_now()
-            if values[0] is None or values[1] is None:
+            if complete is None:
                 raise EposStateError('no feedback received from the drive yet')
-        feedback = self._decode_feedback(values, fresh)
+        assert complete is not None
+        feedback = self._decode_feedback(complete, fresh)
         self._validate_feedback(feedback)
         return feedback
+
+    def _transmit_sync(self, waiting: bool = False) -> int:
+        """Send one SYNC and register it as awaiting TPDO1 and TPDO2; returns its number."""
+        assert self.network is not None
+        with self._fb_cond:
+            self._sync_seq += 1
+            seq = self._sync_seq
+            now = time.monotonic()
+            self._prune_pending(now)
+            self._pending.append(_PendingSync(seq, now))
+            self._waiting_seq = seq if waiting else None
+        self.network.sync.transmit()
+        return seq
+
+    def _prune_pending(self, now: float) -> None:
+        """Forget SYNCs whose TPDOs are overdue beyond ``tpdo_lost_after_s`` (lost frames)."""
+        lost_after = self.config.tpdo_lost_after_s
+        assert lost_after is not None
+        while self._pending and now - self._pending[0].sent_s > lost_after:
+            self.feedback_counters['lost'] += self._pending.popleft().missing()
+
+    def _reset_sync_matching(self) -> None:
+        with self._fb_cond:
+            self._pending.clear()
+            self._complete = None
+            self._resync = False
 
     def _send_rpdo(self, setpoint_ma: int) -> None:
         assert self.node is not None
@@ -692,16 +1125,16 @@ class EposDriver:
         rpdo[2].raw = self._outputs
         rpdo.transmit()
 
-    def _decode_feedback(self, values: list[tuple[float, tuple[int, ...]] | None],
+    def _decode_feedback(self, complete: tuple[int, float, tuple[int, ...], tuple[int, ...]],
                          fresh: bool) -> DriveFeedback:
-        (t1, (statusword, position)), (t2, tpdo2) = values  # type: ignore[misc]
+        seq, sent_s, (statusword, position), tpdo2 = complete
         velocity, current = tpdo2[0], tpdo2[1]
         outputs = tpdo2[2] if len(tpdo2) > 2 else self._outputs_readback
-        if len(tpdo2) > 2:
+        if len(tpdo2) > 2 and fresh:
             self._outputs_readback = outputs
         sc = self.scaling
         return DriveFeedback(
-            stamp_s=min(t1, t2),
+            stamp_s=sent_s,
             fresh=fresh,
             statusword=statusword,
             state=eod.decode_state(statusword),
@@ -712,7 +1145,8 @@ class EposDriver:
             actuator_angle_rad=sc.quadcounts_to_output_rad(position),
             actuator_velocity_rad_s=sc.motor_rpm_to_output_rad_s(velocity),
             motor_torque_nm=sc.current_ma_to_output_torque_nm(current),
-            current_limit_active=eod.current_limit_active(statusword),
+            current_limit_active=self._has_i2t_bit and eod.current_limit_active(statusword),
+            sync_seq=seq,
         )
 
     def _validate_feedback(self, fb: DriveFeedback) -> None:
@@ -752,7 +1186,10 @@ class EposDriver:
         if mask_bits & ~self.config.digital_output_mask:
             raise ValueError(f'output bits 0x{mask_bits:04X} are outside the configured mask '
                              f'0x{self.config.digital_output_mask:04X}')
+        previous = self._outputs
         self._outputs = (self._outputs & ~mask_bits) | (state_bits & mask_bits)
+        if self._cyclic and not self.output_readback_mapped and self._outputs != previous:
+            self._outputs_readback = None  # no cyclic read-back: unknown until read by SDO
         if (self.node is not None and not self._cyclic and self._hb_last_s is not None
                 and self._reachable):
             with self._io_lock:
@@ -771,6 +1208,9 @@ class EposDriver:
     # ------------------------------------------------------------------ safe state / shutdown
     def enter_safe_state(self, reason: str) -> None:
         """Current 0, safe-state hooks (brake policy), controlword Shutdown.  Best effort."""
+        if self.read_only:  # never enabled anything; a check must not write
+            self.safe_state_log.append(f'read-only: safe state not applied ({reason})')
+            return
         with self._io_lock:
             self.safe_state_log.append(f'enter safe state: {reason}')
             self._enabled = False
@@ -789,7 +1229,7 @@ class EposDriver:
                 try:
                     self._controlword = eod.CW_SHUTDOWN
                     self._send_rpdo(0)
-                    self.network.sync.transmit()
+                    self._transmit_sync()
                     self.safe_state_log.append('RPDO current 0 + Shutdown sent')
                 except Exception as exc:
                     self.safe_state_log.append(f'RPDO current 0 failed: {exc}')
@@ -813,7 +1253,7 @@ class EposDriver:
 
     def shutdown(self) -> None:
         """Orderly disable: current 0, brake per policy, Shutdown, NMT pre-operational."""
-        if self.node is None or self._hb_last_s is None:
+        if self.node is None or self._hb_last_s is None or self.read_only:
             return
         with self._io_lock:
             self.enter_safe_state('shutdown')

@@ -711,6 +711,8 @@ class HardwareBridgeNode(Node):
 
     # -- set-up ---------------------------------------------------------------------------------
     def _maybe_start(self) -> None:
+        if self.drive is not None:
+            self.drive.keep_alive()  # this timer is the loop until the loop starts
         n = self.pub_js.get_subscription_count()
         late = time.monotonic() > self._start_deadline
         if n >= self._start_subs or late:
@@ -885,6 +887,7 @@ class HardwareBridgeNode(Node):
         assert drive is not None and imu is not None and brake is not None
         self._tick_wall.append(time.monotonic_ns())
         self._ticks += 1
+        drive.keep_alive()  # master heartbeat from this loop: a hung loop lets the drive time out
         imu.poll()
         now = time.monotonic()
         self._cmd_age.loop_tick(now)
