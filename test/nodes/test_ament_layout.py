@@ -15,7 +15,7 @@ from helpers_nodes import REPO, domain_id
 
 VENV = Path(sys.prefix)
 NODES = {'gait_phase', 'reference', 'impedance_controller', 'sim_plant', 'recorder'}
-TOOLS = {'csea-sim', 'fit_gait', 'run', 'csea-run'}
+TOOLS = {'csea-sim', 'fit_gait', 'run', 'csea-run', 'csea-design', 'csea-bridge'}
 
 
 def _documented() -> dict[str, str]:
