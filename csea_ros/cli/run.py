@@ -239,19 +239,62 @@ def pause_child(child: Child, pause_s: float) -> tuple[float, float]:
     return t0, time.monotonic() - t0
 
 
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _end_with_parent(parent_pid: int) -> None:
+    """In the child before exec: SIGTERM when csea-run ends, however it ends (SIGKILL, a closed
+    terminal): the node then shuts down in order (motor off, recording closed) instead of
+    running on as an orphan on the domain.  Linux only; elsewhere a no-op."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent_pid:  # the parent died before the prctl
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
 def start_child(name: str, module: str, params_file: Path, log_dir: Path,
                 env: dict[str, str], extra: list[str] | None = None, nice: int = 0) -> Child:
     log_path = log_dir / f'{name}.log'
     log = open(log_path, 'wb')  # noqa: SIM115 - closed in stop_children
     cmd = [sys.executable, '-m', module, '--ros-args', '--params-file', str(params_file),
            *(extra or [])]
+    parent = os.getpid()
 
-    def lower_priority() -> None:  # in the child, before exec
-        os.nice(nice)
+    def before_exec() -> None:  # in the child
+        _end_with_parent(parent)
+        if nice > 0:
+            os.nice(nice)
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
-                            start_new_session=True,
-                            preexec_fn=lower_priority if nice > 0 else None)
+                            start_new_session=True, preexec_fn=before_exec)
     return Child(name, proc, log_path, log)
+
+
+# the node names of a csea-run graph (what a second launch on the same domain would meet)
+GRAPH_NODE_NAMES = ('sim_plant', 'hardware_bridge', 'reference', 'impedance_controller',
+                    'gait_phase', 'recorder')
+
+
+def running_graph_nodes(env: dict[str, str], discovery_s: float = 0.7) -> list[str]:
+    """Nodes of a csea_ros graph already on the children's DDS domain (a probe process: this
+    one never initialises rclpy).  Empty when none, or when the probe cannot run."""
+    probe = ('import json, time, rclpy\n'
+             'rclpy.init()\n'
+             'n = rclpy.create_node("csea_run_probe")\n'
+             f'end = time.monotonic() + {discovery_s!r}\n'
+             'while time.monotonic() < end:\n'
+             '    rclpy.spin_once(n, timeout_sec=0.05)\n'
+             'print(json.dumps(sorted(set(n.get_node_names()))))\n')
+    try:
+        r = subprocess.run([sys.executable, '-c', probe], env=env, capture_output=True,
+                           text=True, timeout=30)
+        names = json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else []
+    except (OSError, subprocess.TimeoutExpired, ValueError, IndexError):
+        return []
+    return [n for n in names if n in GRAPH_NODE_NAMES]
 
 
 def stop_children(children: list[Child], grace_s: float = 10.0) -> None:
@@ -337,6 +380,11 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     params_file = out_dir / 'params.yaml'
     params_file.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
     env = child_env(env)
+    busy = running_graph_nodes(env)
+    if busy:
+        raise RunError(f'ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]} already has a graph running '
+                       f'(nodes {", ".join(busy)}): stop it or use another ROS_DOMAIN_ID',
+                       EXIT_INPUT)
     duration = scenario.run_duration_s
     if timeout_s is None:
         timeout_s = 60.0 + (40.0 if mode == 'lockstep' else 2.0) * duration
