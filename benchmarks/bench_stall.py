@@ -7,8 +7,8 @@ node process is stopped (SIGSTOP of its process group, a timed sleep, SIGCONT) s
 apart, so the stalls fall at different gait phases.  The pauser here is external (it finds the
 node by its command line), so the same protocol runs against this checkout and against a
 baseline revision in the same benchmark run: ``--baseline REV`` (default: the commit before the
-law went to the device, 4b761b0) is checked out into a git worktree under
-``benchmarks/.baseline/`` with a venv of its own (built on first use).
+law went to the device, 4b761b0) is checked out into a git worktree in the temporary
+directory (``csea-bench-baseline-REV``) with a venv of its own (built on first use).
 
 Cases: no stall; the reference stopped 20, 50, 100, 200 ms; the controller 20, 50, 100, 200,
 500 ms; then ``--hog-runs`` unstalled runs beside a one-core CPU hog (a busy loop in a process
@@ -50,14 +50,17 @@ def _machine() -> dict:
 
 def _baseline_python(rev: str) -> Path:
     """A worktree of ``rev`` with its own venv (make venv there: wheels, interfaces)."""
-    where = ROOT / 'benchmarks' / '.baseline' / rev
+    # outside this checkout: a venv built below it picked up this checkout's message libraries
+    where = Path(tempfile.gettempdir()) / f'csea-bench-baseline-{rev}'
     if not where.exists():
         where.parent.mkdir(parents=True, exist_ok=True)
         subprocess.run(['git', '-C', str(ROOT), 'worktree', 'add', '--detach', str(where), rev],
                        check=True)
     py = where / '.venv' / 'bin' / 'python'
     if not (where / '.venv' / '.pkg').exists():
-        subprocess.run(['make', '-C', str(where), 'venv'], check=True)
+        # a clean environment: nothing of this checkout's venv (library paths) may leak in
+        keep = {k: v for k, v in os.environ.items() if k in ('PATH', 'HOME', 'LANG', 'TMPDIR')}
+        subprocess.run(['make', '-C', str(where), 'venv'], check=True, env=keep)
     return py
 
 

@@ -59,11 +59,16 @@ so a freeze of the bridge itself is not taken for the controller's silence: see
 or unplugged or sending garbage, any drive fault of the driver (EMCY by name, e.g. over-current
 0x2310; heartbeat lost for ``watchdog.heartbeat_timeout_s``; statusword FAULT; missing
 feedback), CAN bus-off (error frames with the bus-off flag from the CAN controller, or a send
-error).  Safe state = motor current 0 and the brake per ``brake.safe_state_policy``:
-``release`` (default: the KEB COMBINORM is energised = locked and releases on power loss, so
-every failure ends in that one state; the knee is then free) or ``engage`` (the spring carries
-the load; holds only while 24 V and the output stay up).  Bridge-level causes keep the power
-stage enabled with setpoint 0 so feedback keeps flowing; drive-level causes go through the
+error).  The command is the impedance law (csea_ros.model.device_law), evaluated every period
+on the previous SYNC's feedback and the IMU estimate; past the law's horizon, for a command
+without a law, and for every latched bridge-level cause the bridge goes passive (stiffness and
+feed-forward ramp out over ``law.fallback_ramp_s``, damping stays, the brake locks only near its
+setpoint and slow; a fresh law after a reset blends in).  Before the first command: current 0
+and the brake per ``brake.safe_state_policy``: ``release`` (default: the KEB COMBINORM is
+energised = locked and releases on power loss, so every failure ends in that one state; the
+knee is then free) or ``engage`` (the spring carries the load; holds only while 24 V and the
+output stay up).  Bridge-level causes keep the power
+stage enabled so feedback keeps flowing; drive-level causes go through the
 driver's own safe state (setpoint 0, brake hook, controlword Shutdown), and ``joint_states``
 pause while the drive gives no feedback.  Recovery is explicit, never automatic: the service
 ``~/reset_fault`` (csea_msgs/srv/ResetFault) re-checks every latched cause and refuses, naming
@@ -224,7 +229,7 @@ PARAMS: tuple[Param, ...] = (
     _p('imu.max_extrapolation_s', 0.04, 'extrapolation horizon with gap_fill extrapolate (s)',
        1e-3, 1.0),
     _p('watchdog.command_timeout_s', 0.5, 'an actuator_command older than this (s) latches '
-       'the safe state (the device goes passive by itself past the law\'s horizon, 0.3 s by '
+       'the safe state (the device goes passive by itself past the law\'s horizon, 0.5 s by '
        'default: this is the latch of a dead controller)', 1e-3, 10.0),
     _p('law.velocity_filter_cutoff_rad_per_s', 0.0, 'low-pass on the drive velocity for the '
        'law (rad/s; 0 = off; section 6.5 uses 100)', 0.0, 1e5),
