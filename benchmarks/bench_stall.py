@@ -129,7 +129,16 @@ def one_run(python: Path, cwd: Path, node: str | None, pause_s: float, tmp: Path
         thread = threading.Thread(target=_pauser, args=(out, node, pause_s, pauses, stop),
                                   daemon=True)
         thread.start()
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=300)
+    env = dict(os.environ)
+    if cwd != ROOT:
+        # this interpreter's venv put its own library paths into the environment (the ROS
+        # wheels' start-up hook): the baseline must find its own message libraries
+        venv = str(ROOT / '.venv')
+        for key in ('AMENT_PREFIX_PATH', 'LD_LIBRARY_PATH', 'CMAKE_PREFIX_PATH'):
+            if key in env:
+                env[key] = env[key].replace(venv, str(cwd / '.venv'))
+        env.pop('PYTHONPATH', None)
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=300, env=env)
     stop.set()
     if thread is not None:
         thread.join(5)
