@@ -77,3 +77,13 @@ class Sniffer:
     def clear(self) -> None:
         self.drain(0.01)
         self.frames.clear()
+
+
+def wait_for(cond, timeout_s: float = 1.0) -> bool:
+    """Poll ``cond`` every 2 ms until it holds or ``timeout_s`` passes; its last value."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.002)
+    return cond()

@@ -9,7 +9,7 @@ import threading
 import time
 
 import pytest
-from hw_helpers import RigidShaft, Sniffer
+from hw_helpers import RigidShaft, Sniffer, wait_for
 
 from csea_ros.hardware import epos_od as eod
 from csea_ros.hardware.brake import BrakeDriver
@@ -38,15 +38,6 @@ def sdo_writes(sniffer: Sniffer) -> list[tuple[int, int, bytes]]:
             index, sub = struct.unpack_from('<HB', data, 1)
             out.append((index, sub, data[4:4 + size]))
     return out
-
-
-def wait_for(cond, timeout_s: float = 1.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.002)
-    return cond()
 
 
 def test_bring_up_frames(driver: EposDriver, sim: SimEpos, sniffer: Sniffer) -> None:

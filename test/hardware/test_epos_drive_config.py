@@ -10,7 +10,7 @@ from collections.abc import Iterator
 
 import pytest
 from canopen import objectdictionary as odm
-from hw_helpers import RigidShaft, Sniffer
+from hw_helpers import RigidShaft, Sniffer, wait_for
 
 from csea_ros.hardware import epos_od as eod
 from csea_ros.hardware.brake import BrakeDriver
@@ -38,15 +38,6 @@ def sdo_write_keys(sniffer: Sniffer) -> list[tuple[int, int, int]]:
             index, sub = struct.unpack_from('<HB', data, 1)
             out.append((index, sub, int.from_bytes(data[4:4 + size], 'little')))
     return out
-
-
-def wait_for(cond, timeout_s: float = 1.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.002)
-    return cond()
 
 
 @pytest.fixture
