@@ -121,18 +121,18 @@ def cmd_summary(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     worst = EXIT_OK
-    for path in args.runs:
-        name = Path(path).stem
+    for path, name in zip(args.runs, report.run_labels(args.runs), strict=True):
         try:
             loaded, _sc, summary, _log = _summarise(path, args)
             row = report.compare_row(name, summary)
+            row['path'] = str(path)
             row['truncated'] = loaded.run.truncated
             rows.append(row)
             if _status(summary, loaded) == EXIT_PARTIAL:
                 worst = max(worst, EXIT_PARTIAL)
         except AnalysisError as exc:
             _err(str(exc))
-            rows.append({'run': name, 'error': str(exc)})
+            rows.append({'run': name, 'path': str(path), 'error': str(exc)})
             worst = max(worst, EXIT_PARTIAL)
     print(report.format_compare(rows))
     if args.json is not None:

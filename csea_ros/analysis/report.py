@@ -238,6 +238,34 @@ def bag_errors() -> tuple[type[Exception], ...]:
 
 
 # -- Table 7.3 ----------------------------------------------------------------------------------
+def run_labels(paths: list[str | Path]) -> list[str]:
+    """A short label per run that tells the runs apart: the run's directory (csea-run names its
+    file ``run.mcap``, so the directory names the run) or the file's stem, with as many parent
+    directories as it takes to make the labels unique."""
+    parts = []
+    for p in paths:
+        q = list(Path(p).with_suffix('').parts)
+        if len(q) > 1 and q[-1] == 'run':
+            q = q[:-1]
+        parts.append(q or [str(p)])
+    depth = [1] * len(parts)
+    while True:
+        labels = ['/'.join(q[-d:]) for q, d in zip(parts, depth, strict=True)]
+        seen: dict[str, list[int]] = {}
+        for i, lab in enumerate(labels):
+            seen.setdefault(lab, []).append(i)
+        grown = False
+        for same in seen.values():
+            if len(same) < 2:
+                continue
+            for i in same:
+                if depth[i] < len(parts[i]):
+                    depth[i] += 1
+                    grown = True
+        if not grown:
+            return labels
+
+
 COMPARE_FIELDS = ('actuator_error_max_deg', 'knee_error_max_deg', 'electrical_energy_j')
 
 
@@ -269,19 +297,25 @@ def compare_row(name: str, summary: Mapping[str, Any]) -> dict[str, Any]:
     return row
 
 
+def _fit(text: str, width: int) -> str:
+    """``text`` cut to ``width`` from the left: the end of a label is what tells runs apart."""
+    return text if len(text) <= width else '…' + text[-(width - 1):]
+
+
 def format_compare(rows: list[dict[str, Any]]) -> str:
     def cell(mean: float | None, std: float | None, digits: int) -> str:
         return '-' if mean is None else f'{mean:.{digits}f} ({std:.{digits}f})'
-    head = (f'{"run":<28} {"cycles":>6}  {"act. error max deg":>20}  {"knee error max deg":>20}'
-            f'  {"E_el per cycle J":>20}  stable')
+    head = (f'{"run":<28} {"scenario":<20} {"cycles":>6}  {"act. error max deg":>20}  '
+            f'{"knee error max deg":>20}  {"E_el per cycle J":>20}  stable')
     lines = ['Table 7.3 layout: mean (standard deviation) over the analysed cycles', head,
              '-' * len(head)]
     for r in rows:
         if 'error' in r:
-            lines.append(f'{r["run"]:<28} {"-":>6}  {r["error"]}')
+            lines.append(f'{r["run"]:<28} {"-":<20} {"-":>6}  {r["error"]}')
             continue
         lines.append(
-            f'{r["run"][:28]:<28} {r["cycles"]:>6}  '
+            f'{_fit(r["run"], 28):<28} {_fit(str(r.get("scenario") or "-"), 20):<20} '
+            f'{r["cycles"]:>6}  '
             f'{cell(r["actuator_error_max_deg_mean"], r["actuator_error_max_deg_std"], 3):>20}  '
             f'{cell(r["knee_error_max_deg_mean"], r["knee_error_max_deg_std"], 3):>20}  '
             f'{cell(r["electrical_energy_j_mean"], r["electrical_energy_j_std"], 2):>20}  '
@@ -313,8 +347,10 @@ def plot_cycles(summary: Mapping[str, Any], path: Path) -> Path:
     ax2.set_ylabel('energy per cycle (J)')
     ax2.set_xlabel('cycle')
     ax2.legend(fontsize=8)
+    from matplotlib.ticker import MaxNLocator
     for ax in (ax1, ax2):
         ax.grid(True, lw=0.3)
+    ax2.xaxis.set_major_locator(MaxNLocator(integer=True))  # a cycle count: no 1.25, 1.5
     if not cyc:
         ax1.set_title('no complete cycle in the run')
     fig.savefig(path, dpi=100)
@@ -398,6 +434,14 @@ def plot_all(loaded: LoadedRun, scenario: Scenario, summary: Mapping[str, Any],
     except TopicNotFoundError:
         pass
     paths.append(plot_fsm(c, out_dir / 'fsm.png', phase))
+    from . import gait_cycle as gc
+    cycles = gc.analysed_cycles(summary)
+    unit = gc.cycle_unit(scenario.reference.trajectory)
+    paths.append(gc.plot_gait_cycles(c, scenario.params, cycles, out_dir / 'gait_cycle.png',
+                                     title=scenario.name, unit=unit))
+    paths.append(gc.plot_torque_angle_cycles(c, scenario.params, cycles,
+                                             out_dir / 'torque_angle_cycles.png',
+                                             title=scenario.name))
     return paths
 
 

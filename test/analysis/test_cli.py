@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import run_cli
 
-from csea_ros.analysis import cli
+from csea_ros.analysis import cli, report
 from csea_ros.analysis.bag import read_run
 from csea_ros.analysis.synthetic import write_run_mcap
 from csea_ros.model.scenario import load_scenario
@@ -86,10 +87,41 @@ def test_compare_table_json_and_csv(sine_mcap, gait_fsm_mcap, tmp_path, capsys) 
     assert 'no such file' in capsys.readouterr().out
 
 
+def test_compare_labels_runs_by_directory_and_scenario(sine_mcap, gait_fsm_mcap, tmp_path,
+                                                      capsys) -> None:
+    # csea-run names every recording run.mcap: the directory is what tells the runs apart
+    paths = []
+    for sub, src in (('A', sine_mcap), ('B', gait_fsm_mcap), ('C/x', sine_mcap),
+                     ('D/x', sine_mcap)):
+        (tmp_path / sub).mkdir(parents=True)
+        paths.append(tmp_path / sub / 'run.mcap')
+        shutil.copyfile(src, paths[-1])
+    js = tmp_path / 'c.json'
+    assert cli.main(['compare', *map(str, paths), '--json', str(js)]) == 0
+    rows = json.loads(js.read_text())
+    assert [r['run'] for r in rows] == ['A', 'B', 'C/x', 'D/x']
+    assert [r['scenario'] for r in rows] == ['bench_sine', 'bench_gait_fsm', 'bench_sine',
+                                             'bench_sine']
+    assert [r['path'] for r in rows] == [str(p) for p in paths]
+    table = capsys.readouterr().out.splitlines()
+    body = [line.split() for line in table[3:7]]
+    assert [(b[0], b[1]) for b in body] == [('A', 'bench_sine'), ('B', 'bench_gait_fsm'),
+                                            ('C/x', 'bench_sine'), ('D/x', 'bench_sine')]
+
+
+def test_run_labels_grow_until_unique() -> None:
+    assert report.run_labels(['a/run.mcap', 'b/run.mcap']) == ['a', 'b']
+    assert report.run_labels(['r/a/x/run.mcap', 'r/b/x/run.mcap', 'y.mcap']) == [
+        'a/x', 'b/x', 'y']
+    assert report.run_labels(['s/one.mcap', 't/two.mcap']) == ['one', 'two']
+    assert report.run_labels(['same.mcap', 'same.mcap']) == ['same', 'same']
+
+
 def test_plot_writes_every_figure(gait_fsm_mcap, tmp_path) -> None:
     assert cli.main(['plot', str(gait_fsm_mcap), '--out', str(tmp_path / 'plots')]) == 0
     names = sorted(p.name for p in (tmp_path / 'plots').glob('*.png'))
-    assert names == ['cycles.png', 'figure_6_5.png', 'fsm.png', 'torque_angle.png']
+    assert names == ['cycles.png', 'figure_6_5.png', 'fsm.png', 'gait_cycle.png',
+                     'torque_angle.png', 'torque_angle_cycles.png']
     assert all(p.stat().st_size > 5000 for p in (tmp_path / 'plots').glob('*.png'))
 
 
