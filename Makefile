@@ -24,7 +24,7 @@ export MPLBACKEND ?= Agg
 SCENARIO ?= thesis_sim
 PYTEST_ARGS ?=
 
-.PHONY: all venv sim test lint bench clean
+.PHONY: all venv browser sim test lint bench clean
 all: test
 
 $(VENV)/.deps: $(REQUIREMENTS) requirements-common.txt
@@ -50,7 +50,13 @@ RUN_DIR ?= runs/$(notdir $(basename $(SCENARIO)))-$(shell date +%Y%m%d-%H%M%S)
 sim: venv
 	$(PY) -m csea_ros.cli.run --scenario $(SCENARIO) --out $(RUN_DIR)
 
-test: venv
+# The report test opens csea-analyze's HTML page in a headless Chromium (Debian's package).
+SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
+browser:
+	@command -v chromium >/dev/null 2>&1 || { $(SUDO) apt-get update -qq && \
+		DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium; }
+
+test: venv browser
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 lint: venv

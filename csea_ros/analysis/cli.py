@@ -2,7 +2,9 @@
 
     csea-analyze summary RUN.mcap [--json PATH] [--plot PATH] [--cycles reference|gait_phase]
     csea-analyze compare A.mcap B.mcap ... [--json PATH] [--csv PATH]
+    csea-analyze compare A/run.mcap B/run.mcap ... --report DIR
     csea-analyze plot RUN.mcap --out DIR
+    csea-analyze report RUN.mcap --out DIR
     csea-analyze csv RUN.mcap --topic T [--fields F ...] --out PATH
     csea-analyze identify RUN.mcap [RUN2.mcap ...] --out params.yaml [--experiment E]
 
@@ -13,9 +15,16 @@ cycles of ``gait_phase`` with ``--cycles gait_phase``) and evaluates it with
 last cycle excluded as in section 7.6, per the scenario) plus ``recording`` (file state,
 message counts).  ``compare`` prints Table 7.3's columns side by side (max actuator error, max
 knee/pendulum error, electrical energy per cycle: mean and standard deviation over the cycles).
+Each run is labelled by its directory (csea-run's file is always ``run.mcap``; more parent
+directories where two labels would be the same) and its scenario.  ``--report DIR`` writes one
+HTML page with the runs side by side.
 ``plot`` writes figure_6_5.png (the layout of Figure 6.5), cycles.png (error and energy per
 cycle), torque_angle.png (spring torque over deflection with the k_s line, knee torque-angle
-loop) and fsm.png (FSM state, brake, detected gait phase).  ``csv`` exports any topic's fields.
+loop), fsm.png (FSM state, brake, detected gait phase), gait_cycle.png (every analysed cycle over
+0-100 %, mean ± SD, reference dashed, FSM states shaded) and torque_angle_cycles.png (the loop
+per cycle).  ``report`` writes DIR/report.html, one self-contained page: the summary's keys,
+every figure, faults, /diagnostics, the node logs' warnings, scenario and parameters.
+``csv`` exports any topic's fields.
 ``identify`` runs the identification of section 7.3 on identify_pendulum / identify_stiffness /
 identify_friction runs (the experiment from the run's scenario name or ``--experiment``) and
 writes a parameter file with the schema of config/params/test_bench.yaml.
@@ -119,11 +128,15 @@ def cmd_summary(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from . import html_report
     rows: list[dict[str, Any]] = []
+    pages: list[html_report.RunPage] = []
     worst = EXIT_OK
     for path, name in zip(args.runs, report.run_labels(args.runs), strict=True):
         try:
-            loaded, _sc, summary, _log = _summarise(path, args)
+            loaded, sc, summary, log = _summarise(path, args)
+            if args.report is not None:
+                pages.append(html_report.RunPage(name, loaded, sc, summary, log))
             row = report.compare_row(name, summary)
             row['path'] = str(path)
             row['truncated'] = loaded.run.truncated
@@ -148,6 +161,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
             w.writeheader()
             w.writerows(rows)
         print(f'  csv: {args.csv}')
+    if args.report is not None and pages:
+        print(f'  report: {html_report.write_compare_report(pages, rows, args.report)}')
     if all('error' in r for r in rows):
         return EXIT_INPUT
     return worst
@@ -158,6 +173,15 @@ def cmd_plot(args: argparse.Namespace) -> int:
     for p in report.plot_all(loaded, scenario, summary, log, args.out):
         print(f'  plot: {p}')
     return EXIT_PARTIAL if loaded.partial else EXIT_OK
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from . import html_report
+    loaded, scenario, summary, log = _summarise(args.run, args)
+    label = report.run_labels([args.run])[0]
+    page = html_report.RunPage(label, loaded, scenario, summary, log)
+    print(f'  report: {html_report.write_run_report(page, args.out)}')
+    return _status(summary, loaded)
 
 
 def cmd_csv(args: argparse.Namespace) -> int:
@@ -282,8 +306,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('runs', type=Path, nargs='+')
     p.add_argument('--json', type=Path)
     p.add_argument('--csv', type=Path)
+    p.add_argument('--report', type=Path, metavar='DIR',
+                   help='also write DIR/report.html with the runs side by side')
     common(p)
     p.set_defaults(func=cmd_compare)
+    p = sub.add_parser('report', help='one self-contained HTML page of a run')
+    p.add_argument('run', type=Path)
+    p.add_argument('--out', type=Path, required=True, metavar='DIR',
+                   help='writes DIR/report.html (and the figures as PNG in DIR/figures)')
+    common(p)
+    p.set_defaults(func=cmd_report)
     p = sub.add_parser('plot', help='PNG figures of a run')
     p.add_argument('run', type=Path)
     p.add_argument('--out', type=Path, required=True)
