@@ -87,3 +87,4 @@
     lockstep: true
     fault_brake: release
     max_contact_age_s: 0.1  # realtime: ground_contact comes on change + a 20 ms heartbeat
+    status_period_s: 1.0  # wall-clock s between status log lines (csea-run's progress); 0 = none

@@ -1,7 +1,7 @@
 """csea-run: run a scenario through the ROS graph (every node a separate process) and analyse it.
 
     csea-run --scenario thesis_sim [--set key=value ...] [--seed N] [--out DIR] [--json PATH]
-             [--mode lockstep|realtime] [--record TOPIC ...] [--timeout S] [--keep-logs]
+             [--mode lockstep|realtime] [--record TOPIC ...] [--timeout S] [--quiet]
     ros2 run csea_ros run --scenario thesis_sim
 
 Starts ``sim_plant``, ``reference``, ``impedance_controller``, ``gait_phase`` and ``recorder``
@@ -25,6 +25,11 @@ duration, and also writes ``plant_timing.json``.  ``/diagnostics`` is recorded t
 
 Sweep scenarios (``bench_sine``, ``bench_gait``) run the scenario's own single value (the value
 in its ``reference`` section, changed with ``--set``); ``csea-sim`` runs the sweeps in process.
+
+While it runs, csea-run shows its progress on stderr (:mod:`csea_ros.cli.progress`): on a
+terminal a live line (simulated time of the total, wall time, real-time factor, FSM state, the
+worst knee and actuator error so far), otherwise a plain line every 10 s; every node's warnings
+and errors (a safe state names its fault) as they happen.  ``--quiet`` turns it off.
 
 Every child gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set, and ``ROS_DOMAIN_ID``
 from the environment or, when unset, a free-looking one derived from the pid (10..99).
@@ -50,6 +55,7 @@ import yaml
 from ..analysis.columns import RECORD_TOPICS, run_columns
 from ..model.scenario import Scenario
 from ..model.simulation import RunLog
+from .progress import LogFollower, RunProgress
 from .scenario_args import add_scenario_arguments, scenario_from_args
 
 NODES = ('sim_plant', 'reference', 'impedance_controller', 'gait_phase')
@@ -312,10 +318,11 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
               extra_topics: list[str] | None = None, timeout_s: float | None = None,
               env: dict[str, str] | None = None, quiet: bool = False,
               realtime_priority: int = DEFAULT_RT_PRIORITY,
-              pauses: list[PauseSchedule] | None = None) -> dict[str, Any]:
+              pauses: list[PauseSchedule] | None = None,
+              progress: RunProgress | None = None) -> dict[str, Any]:
     """Run the graph; returns paths and timing.  Children are always stopped.  ``pauses``
     stop nodes for a while during the run (fault injection; the measured pauses are in the
-    result's ``pauses``)."""
+    result's ``pauses``).  ``progress`` is fed the nodes' new log lines while the run runs."""
     out_dir.mkdir(parents=True, exist_ok=True)
     mcap = out_dir / 'run.mcap'
     if scenario.plant == 'bridge':
@@ -391,7 +398,10 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                                f'{", ".join(sorted(by_name))})', EXIT_INPUT)
         done = [0] * len(pauses)
         loop_start: float | None = None
+        follow = {c.name: LogFollower(c.log_path) for c in children} if progress else {}
         while plant.proc.poll() is None:
+            for name, f in follow.items():
+                progress.feed(name, f.lines())  # type: ignore[union-attr]
             if pauses and loop_start is None and any(
                     t in plant.tail(40) for t in ('starting', 'loop started')):
                 loop_start = time.monotonic()
@@ -413,9 +423,13 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                                f'(wall clock)\n{plant.tail()}', EXIT_TIMEOUT)
             time.sleep(0.05)
         wall = time.monotonic() - t0
+        for name, f in follow.items():
+            progress.feed(name, f.lines())  # type: ignore[union-attr]
         if plant.proc.returncode != 0:
             raise RunError(f'{plant_name} exited with status {plant.proc.returncode}:\n'
                            f'{plant.tail()}', EXIT_INPUT)
+        if progress is not None:
+            progress.finished()
         time.sleep(0.3)  # the recorder drains what is in flight
         sample_cpu(children, cpu)
         stop_children([c for c in children if c.name != 'recorder'])
@@ -469,6 +483,9 @@ def main(argv: list[str] | None = None) -> int:
                     'EVERY seconds apart (1.37), the first START seconds after the loop starts '
                     '(1.0); may be repeated')
     ap.add_argument('--no-plot', action='store_true')
+    ap.add_argument('--quiet', action='store_true',
+                    help='no progress while the run runs (a live line on a terminal, a plain '
+                    'line every 10 s otherwise, node warnings as they happen; on stderr)')
     args = ap.parse_args(argv)
     try:
         pauses = [PauseSchedule.parse(p) for p in args.pause]
@@ -482,9 +499,15 @@ def main(argv: list[str] | None = None) -> int:
     mode = 'realtime' if scenario.plant == 'bridge' else args.mode
     if mode != args.mode:
         print(f'csea-run: plant {scenario.plant}: real time (the bridge has no sim time)')
+    progress = RunProgress(scenario.run_duration_s, quiet=args.quiet,
+                           limit_deg=math.degrees(scenario.stability_limit_rad))
     try:
-        result = run_graph(scenario, out, mode, args.record, args.timeout,
-                           realtime_priority=args.rt_priority, pauses=pauses)
+        try:
+            result = run_graph(scenario, out, mode, args.record, args.timeout,
+                               realtime_priority=args.rt_priority, pauses=pauses,
+                               progress=progress)
+        finally:
+            progress.close()
         summary, log, run = analyse(result['mcap'], scenario)
     except RunError as exc:
         print(f'csea-run: {exc}\n  logs: {out}', file=sys.stderr)

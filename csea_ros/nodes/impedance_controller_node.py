@@ -104,6 +104,18 @@ def reference_message(msg: KneeReference, rp: ReferencePoint, contact_expected: 
     msg.ground_contact_expected = bool(contact_expected)
 
 
+STATUS_PREFIX = 'status: '
+
+
+def format_status(t_ns: int, fsm_state: int, knee_error_max_rad: float,
+                  actuator_error_max_rad: float, fault_code: int) -> str:
+    """The status log line (parsed by csea-run's progress display, cli/progress.py)."""
+    return (f'{STATUS_PREFIX}t={t_ns * 1e-9:.3f} fsm={int(fsm_state)} '
+            f'knee_error_max_deg={math.degrees(knee_error_max_rad):.3f} '
+            f'actuator_error_max_deg={math.degrees(actuator_error_max_rad):.3f} '
+            f'fault={int(fault_code)}')
+
+
 class ImpedanceControllerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
@@ -119,7 +131,18 @@ class ImpedanceControllerNode(Node):
             description='real time: a ground_contact older than this (s) is stale.  The plant '
             'publishes contact on change plus a heartbeat (sim_plant: 20 ms), not every period',
             type=ParameterType.PARAMETER_DOUBLE, read_only=True))
+        self.declare_parameter('status_period_s', 1.0, ParameterDescriptor(
+            description='wall-clock seconds between status log lines (sim time, FSM state, '
+            'the worst errors so far, fault code; csea-run shows them); 0 = none',
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True))
         self.lockstep = bool(self.get_parameter('lockstep').value)
+        self.status_period_s = float(self.get_parameter('status_period_s').value)
+        if not (math.isfinite(self.status_period_s) and self.status_period_s >= 0):
+            raise ParameterError(f'status_period_s: must be a finite number >= 0, got '
+                                 f'{self.status_period_s!r}')
+        self._next_status = 0.0
+        self._worst_knee_rad = 0.0
+        self._worst_actuator_rad = 0.0
         self.max_contact_age = float(self.get_parameter('max_contact_age_s').value)
         if not (math.isfinite(self.max_contact_age) and self.max_contact_age > 0):
             raise ParameterError(f'max_contact_age_s: must be a finite number > 0, got '
@@ -404,6 +427,13 @@ class ImpedanceControllerNode(Node):
 
     def _remember(self, t_ns: int, cmd: ActuatorCommand, st: ControllerState) -> None:
         self.last_output_ns = time.monotonic_ns()
+        if st.fault_code == ControllerState.FAULT_NONE:  # the safe state's errors are 0
+            self._worst_knee_rad = max(self._worst_knee_rad, abs(st.knee_error))
+            self._worst_actuator_rad = max(self._worst_actuator_rad, abs(st.actuator_error))
+        if self.status_period_s > 0 and self.last_output_ns * 1e-9 >= self._next_status:
+            self._next_status = self.last_output_ns * 1e-9 + self.status_period_s
+            self.get_logger().info(format_status(t_ns, st.fsm_state, self._worst_knee_rad,
+                                                 self._worst_actuator_rad, st.fault_code))
         if self.lockstep:
             # the plant repeats only the sample it waits for, the one answered last; the message
             # objects are reused, so only the last answer is kept
