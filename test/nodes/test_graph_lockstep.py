@@ -92,6 +92,21 @@ def test_two_lockstep_runs_have_identical_messages(runs: list[Path]) -> None:
         assert a[topic] == b[topic], topic
 
 
+def test_two_lockstep_runs_give_the_same_analysis(runs: list[Path], scenario) -> None:
+    """The README's guarantee: the analysis works on header stamps and message contents, so two
+    runs give the same summary and columns although their files' bytes differ (log times,
+    recorder.start_unix_ns, chunking)."""
+    from csea_ros.analysis.bag import read_run
+    (sa, la, _), (sb, lb, _) = (analyse(r / 'run.mcap', scenario) for r in runs)
+    assert sa == sb
+    for col in la.columns:
+        assert np.array_equal(la.columns[col], lb.columns[col], equal_nan=True), col
+    ma, mb = (read_run(r / 'run.mcap').metadata for r in runs)
+    assert {k: v for k, v in ma.items() if k != 'recorder.start_unix_ns'} == \
+        {k: v for k, v in mb.items() if k != 'recorder.start_unix_ns'}
+    assert (runs[0] / 'run.mcap').read_bytes() != (runs[1] / 'run.mcap').read_bytes()
+
+
 def test_mcap_readable_by_rosbags_and_mcap_ros2(runs: list[Path]) -> None:
     path = runs[0] / 'run.mcap'
     steps = 3900
