@@ -1,14 +1,15 @@
 """csea-sim: run a scenario of the thesis in process (no ROS) and summarise it.
 
     csea-sim --scenario thesis_sim [--set key=value ...] [--seed N]
-             [--json PATH] [--plot PATH] [--csv PATH] [--out DIR] [--sweep | --no-sweep]
+             [--json PATH] [--plot PATH] [--csv PATH] [--out DIR] [--sweep | --no-sweep] [--quiet]
 
 ``--set`` addresses the merged scenario document with dotted keys, for example
 ``reference.cycle_period_s=1.0``, ``reference.subject_mass_kg=90``, ``cycles=5``,
 ``params.actuator.stiffness_nm_per_rad=300``, ``params.controller.fsm.trigger=cycle_time``,
 ``disturbance.torque_noise_std_nm=0.5``.  Unknown keys and invalid values are rejected with the
 key's name.  ``--out DIR`` writes ``DIR/<scenario>-<time>/{summary.json,plot.png}``.
-Scenarios with a ``sweep`` (bench_sine, bench_gait) run every value unless ``--no-sweep``.
+Scenarios with a ``sweep`` (bench_sine, bench_gait) run every value unless ``--no-sweep``,
+showing each value as it finishes on stderr (a bar on a terminal) unless ``--quiet``.
 Exit code 0 when the run is stable, 1 when it is not, 2 on bad input.
 """
 from __future__ import annotations
@@ -77,16 +78,26 @@ def write_plot(log: RunLog, path: Path) -> Path:
     return plot_run(c, power.total_w, path, title=log.scenario.name)
 
 
-def run(scenario: Scenario, sweep: bool) -> tuple[dict, RunLog]:
+def run(scenario: Scenario, sweep: bool, quiet: bool = True) -> tuple[dict, RunLog]:
+    """The scenario, or every value of its sweep (progress on stderr unless ``quiet``)."""
     if sweep and scenario.sweep_key and scenario.sweep_values:
+        from .progress import StepProgress
         summaries, logs = [], []
-        for value in scenario.sweep_values:
-            sc = load_scenario(scenario.document.get('name', scenario.name),
-                               sets=[(scenario.sweep_key, value)], seed=scenario.seed)
-            sc = _with_document_sets(scenario, sc, value)
-            log = simulate(sc)
-            summaries.append(summarise(log))
-            logs.append(log)
+        progress = StepProgress(len(scenario.sweep_values), 'csea-sim',
+                                f'sweep {scenario.sweep_key}', quiet=quiet)
+        try:
+            for value in scenario.sweep_values:
+                sc = load_scenario(scenario.document.get('name', scenario.name),
+                                   sets=[(scenario.sweep_key, value)], seed=scenario.seed)
+                sc = _with_document_sets(scenario, sc, value)
+                log = simulate(sc)
+                summaries.append(summarise(log))
+                logs.append(log)
+                err = summaries[-1]['actuator_error_max_deg']['all']
+                progress.done(f'{value:g}: actuator error {_fmt(err)} deg, '
+                              f'{"stable" if summaries[-1]["stable"] else "NOT stable"}')
+        finally:
+            progress.close()
         return combine_sweep(scenario.sweep_key, list(scenario.sweep_values), summaries), logs[-1]
     log = simulate(scenario)
     return summarise(log), log
@@ -112,12 +123,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--out', type=Path, default=None, help='write DIR/<scenario>-<time>/')
     ap.add_argument('--sweep', dest='sweep', action='store_true', default=True)
     ap.add_argument('--no-sweep', dest='sweep', action='store_false')
+    ap.add_argument('--quiet', action='store_true', help='no progress of a sweep on stderr')
     args = ap.parse_args(argv)
     scenario = scenario_from_args('csea-sim', args)
     if isinstance(scenario, int):
         return scenario
     t0 = time.perf_counter()
-    summary, log = run(scenario, args.sweep)
+    summary, log = run(scenario, args.sweep, quiet=args.quiet)
     wall = time.perf_counter() - t0
     summary['wall_time_s'] = wall
     summary['real_time_factor'] = summary['duration_s'] / wall if wall > 0 else math.inf

@@ -36,11 +36,17 @@ def test_writes_json_plot_and_csv(tmp_path, capsys):
     assert 'stable: yes' in out and 'actuator error' in out
 
 
-def test_sweep_runs_every_value(tmp_path):
+def test_sweep_runs_every_value(tmp_path, capsys):
     j = tmp_path / 's.json'
     rc = sim.main(['--scenario', 'bench_sine', '--set', 'cycles=3',
                    '--set', 'sweep.values=[0.5, 1.0]', '--json', str(j)])
     assert rc == 0
+    # progress on stderr (not a terminal here: a plain line per value as it finishes)
+    err = capsys.readouterr().err.splitlines()
+    assert [e.split(' done (')[0] for e in err] == [
+        'csea-sim: sweep reference.frequency_hz 1/2', 'csea-sim: sweep reference.frequency_hz 2/2']
+    assert err[0].split(' done (')[1].startswith('0.5: actuator error ')
+    assert 'stable), wall ' in err[1]
     data = json.loads(j.read_text())
     assert [r['value'] for r in data['sweep']['runs']] == [0.5, 1.0]
     assert data['cycles'] == 2  # 3 periods each, first and last excluded
@@ -48,6 +54,12 @@ def test_sweep_runs_every_value(tmp_path):
     # a faster sine needs more torque: Table 7.3's trend of error with frequency
     runs = data['sweep']['runs']
     assert runs[1]['peak_motor_torque_nm'] > runs[0]['peak_motor_torque_nm']
+
+
+def test_quiet_sweep_prints_no_progress(capsys):
+    assert sim.main(['--scenario', 'bench_sine', '--set', 'cycles=3', '--set',
+                     'sweep.values=[1.0]', '--quiet']) == 0
+    assert capsys.readouterr().err == ''
 
 
 @pytest.mark.parametrize('args, message', [
