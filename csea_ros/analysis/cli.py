@@ -92,9 +92,26 @@ def _summarise(path: Path, args: argparse.Namespace) -> tuple[LoadedRun, Any, di
     except ParameterError as exc:
         raise AnalysisError(str(exc)) from None
     loaded, scenario, summary, log = report.summarise_file(
-        path, args.scenario, sets, args.cycles, args.read, args.workers)
+        path, args.scenario, sets, args.cycles, args.read, args.workers,
+        on_part=None if args.quiet else _reading_progress(Path(path)))
     _warn_partial(loaded)
     return loaded, scenario, summary, log
+
+
+def _reading_progress(path: Path) -> Any:
+    """Progress of reading a large file in parts (stderr: a bar on a terminal, a line per part
+    otherwise)."""
+    from .progress import StepProgress
+    shown: list[StepProgress] = []
+
+    def on_part(done: int, total: int) -> None:
+        if not shown:
+            shown.append(StepProgress(total, PROG, f'reading {path.name}'))
+        size_mb = path.stat().st_size / 2 ** 20 if path.is_file() else 0.0
+        shown[0].done(f'{size_mb:.0f} MB')
+        if done == total:
+            shown[0].close()
+    return on_part
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -295,6 +312,8 @@ def _parser() -> argparse.ArgumentParser:
                        help='read the file whole, or stream it in windows (auto: > 64 MB)')
         p.add_argument('--workers', type=int, default=2,
                        help='worker processes when streaming a complete file')
+        p.add_argument('--quiet', action='store_true',
+                       help='no progress on stderr while a large file is read')
 
     p = sub.add_parser('summary', help='figures per cycle and over the run (csea-sim keys)')
     p.add_argument('run', type=Path)

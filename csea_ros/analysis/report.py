@@ -8,7 +8,7 @@ import dataclasses
 import json
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -181,12 +181,14 @@ STREAM_THRESHOLD_BYTES = 64 * 2 ** 20
 
 def summarise_file(path: str | Path, scenario_name: str | None = None,
                    sets: list[tuple[str, Any]] | None = None, cycles_from: str = 'reference',
-                   read: str = 'auto', workers: int = 2
+                   read: str = 'auto', workers: int = 2,
+                   on_part: Callable[[int, int], None] | None = None
                    ) -> tuple[LoadedRun, Scenario, dict, RunLog]:
     """Open, segment and evaluate a recording.  ``read``: ``whole`` (read the file into
     memory), ``stream`` (window by window, :mod:`csea_ros.analysis.stream`: several worker
     processes for a complete file, sequential windows for a truncated one), ``auto`` (stream
-    files above 64 MB when segmenting by the reference)."""
+    files above 64 MB when segmenting by the reference).  ``on_part(done, total)``: progress of
+    a streamed complete file, which is then read in four parts per worker."""
     p = Path(path)
     if read == 'auto':
         big = p.is_file() and p.stat().st_size > STREAM_THRESHOLD_BYTES
@@ -198,7 +200,9 @@ def summarise_file(path: str | Path, scenario_name: str | None = None,
         def make_scenario(run: Run) -> Scenario:
             return scenario_of(run, scenario_name, sets)
         try:
-            got = stream.parallel_columns(p, make_scenario, topics=topics, workers=workers)
+            got = stream.parallel_columns(p, make_scenario, topics=topics, workers=workers,
+                                          parts_per_worker=4 if on_part else 1,
+                                          on_part=on_part)
             caught: list[str] = []
             if got is not None:
                 cols, counts, scenario, problems = got

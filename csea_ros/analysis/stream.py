@@ -19,7 +19,7 @@ import os
 import warnings
 from collections import deque
 from collections.abc import Callable, Iterable
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -308,10 +308,13 @@ class _Windower:
 
 def parallel_columns(path: str | os.PathLike[str], scenario: Any, *,
                      topics: Iterable[str] | None = None, workers: int = 2,
-                     window_s: float = 30.0, overlap_s: float = 1.0
+                     window_s: float = 30.0, overlap_s: float = 1.0, parts_per_worker: int = 1,
+                     on_part: Callable[[int, int], None] | None = None
                      ) -> tuple[dict[str, np.ndarray], dict[str, int], Any, list[str]] | None:
-    """Columns of a *complete* lockstep recording, its chunks split by time between ``workers``
-    processes (each reads and maps its share, with ``overlap_s`` of context on both sides).
+    """Columns of a *complete* lockstep recording, its chunks split by time into
+    ``workers * parts_per_worker`` parts for ``workers`` processes (each reads and maps its
+    share, with ``overlap_s`` of context on both sides).  ``on_part(done, total)`` is called as
+    parts finish (progress).
     Returns (columns, messages per topic, scenario, problems), or None when the file has no summary
     (truncated) so the caller streams it instead.  ``scenario`` as in :func:`stream_columns`."""
     p = Path(path)
@@ -327,19 +330,23 @@ def parallel_columns(path: str | os.PathLike[str], scenario: Any, *,
     idx = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
     t_lo = min(c.message_start_time for c in idx)
     t_hi = max(c.message_end_time for c in idx) + 1
-    edges = [t_lo + (t_hi - t_lo) * k // workers for k in range(workers)] + [2 ** 62]
+    n_parts = max(1, workers * max(1, parts_per_worker))
+    edges = [t_lo + (t_hi - t_lo) * k // n_parts for k in range(n_parts)] + [2 ** 62]
     edges[0] = -1
     ov = int(overlap_s * 1e9)
     wanted = None if topics is None else {str(t) for t in topics}
     jobs = []
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        for k in range(workers):
+        for k in range(n_parts):
             lo, hi = edges[k], edges[k + 1]
             mine = [(c.chunk_start_offset, c.chunk_length) for c in idx
                     if c.message_end_time >= lo - ov and c.message_start_time < hi + ov]
             jobs.append(pool.submit(_range_job, str(p), mine, (lo, hi), dict(summary.schemas),
                                     dict(summary.channels), metadata, wanted, sc, window_s,
                                     overlap_s))
+        if on_part is not None:
+            for done, _job in enumerate(as_completed(jobs), start=1):
+                on_part(done, n_parts)
         results = [j.result() for j in jobs]
     parts = [r[0] for r in results if r[0] is not None and r[0]['t_s'].size]
     if not parts:

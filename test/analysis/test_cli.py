@@ -248,13 +248,21 @@ def test_reader_sees_the_synthetic_file_like_a_recorded_one(sine_mcap) -> None:
     assert json.loads(run.metadata['document'])['name'] == 'bench_sine'
 
 
+@pytest.mark.parametrize('quiet', [False, True])
 @pytest.mark.parametrize('workers', [1, 2])
-def test_streamed_summary_equals_the_whole_file_one(gait_fsm_mcap, workers, tmp_path) -> None:
+def test_streamed_summary_equals_the_whole_file_one(gait_fsm_mcap, workers, quiet, tmp_path,
+                                                    capsys) -> None:
     whole, streamed = tmp_path / 'w.json', tmp_path / 's.json'
     assert cli.main(['summary', str(gait_fsm_mcap), '--read', 'whole', '--json',
                      str(whole)]) == 0
+    capsys.readouterr()
     assert cli.main(['summary', str(gait_fsm_mcap), '--read', 'stream', '--workers',
-                     str(workers), '--json', str(streamed)]) == 0
+                     str(workers), '--json', str(streamed), *(['--quiet'] if quiet else [])]) == 0
+    # progress: streamed with progress, the file is read in four parts per worker
+    err = [e for e in capsys.readouterr().err.splitlines() if 'reading gait_fsm.mcap' in e]
+    parts = 4 * workers
+    assert [e.split(' done')[0] for e in err] == ([] if quiet else [
+        f'csea-analyze: reading gait_fsm.mcap {k}/{parts}' for k in range(1, parts + 1)])
     a, b = json.loads(whole.read_text()), json.loads(streamed.read_text())
     ra, rb = a.pop('recording'), b.pop('recording')
     assert (ra['read'], rb['read']) == ('whole', 'stream')
