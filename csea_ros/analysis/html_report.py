@@ -159,6 +159,25 @@ def log_problems(run_dir: Path, limit: int = 50) -> dict[str, list[str]]:
     return out
 
 
+def graph_run(run_dir: Path) -> list[tuple[str, Any]]:
+    """What csea-run's summary.json beside the recording says about the run itself (mode, wall
+    time, real-time factor, pauses, plant-time figures), dotted keys; [] without one."""
+    p = run_dir / 'summary.json'
+    try:
+        s = json.loads(p.read_text(encoding='utf-8'))
+    except (OSError, ValueError):
+        return []
+    if not isinstance(s, dict) or not isinstance(s.get('graph'), dict):
+        return []
+    g = s['graph']
+    rows: list[tuple[str, Any]] = [(k, s.get(k)) for k in ('wall_time_s', 'real_time_factor')]
+    rows += [(f'graph.{k}', g.get(k)) for k in ('mode', 'plant', 'complete')]
+    rows.append(('graph.pauses', len(g.get('pauses') or [])))
+    for k, v in flatten(s.get('plant_time') or {}, 'plant_time.'):
+        rows.append((k, v if not isinstance(v, list) else ', '.join(map(str, v))))
+    return rows
+
+
 def _img(path: Path, caption: str) -> str:
     data = base64.b64encode(path.read_bytes()).decode('ascii')
     return (f'<figure><img class="figure" alt="{html.escape(path.name)}" '
@@ -207,6 +226,9 @@ def _run_section(page: RunPage, fig_dir: Path, level: int = 2) -> str:
     else:
         parts.append('<p>No /diagnostics status other than OK'
                      f'{"" if "/diagnostics" in run.topics else " (not recorded)"}.</p>')
+    graph = graph_run(page.loaded.path.parent)
+    if graph:
+        parts.append(f'<{h}>The graph run (csea-run)</{h}>' + _table(graph))
     logs = log_problems(page.loaded.path.parent)
     parts.append(f'<{h}>Node log warnings</{h}>')
     if not logs:
@@ -273,5 +295,5 @@ def write_compare_report(pages: Sequence[RunPage], rows: list[dict[str, Any]],
     return out
 
 
-__all__ = ['RunPage', 'diagnostics', 'faults', 'flatten', 'log_problems',
+__all__ = ['RunPage', 'diagnostics', 'faults', 'flatten', 'graph_run', 'log_problems',
            'write_compare_report', 'write_run_report']

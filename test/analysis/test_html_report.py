@@ -103,3 +103,24 @@ def test_log_problems_keep_warnings_and_errors_only(tmp_path) -> None:
     (tmp_path / 'other.log').write_text('[WARN] not a node of the graph\n', encoding='utf-8')
     assert html_report.log_problems(tmp_path) == {
         'reference': ['[ERROR] [1.0] [reference]: bad', 'Traceback (most recent call last):']}
+
+
+def test_report_of_a_real_csea_run(tmp_path) -> None:
+    """A lockstep csea-run's directory: its node logs and its summary.json's graph figures."""
+    import os
+    import sys
+    root = Path(__file__).resolve().parents[2]
+    run = tmp_path / 'run'
+    got = subprocess.run([sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'bench_sine',
+                          '--set', 'cycles=3', '--set', 'reference.frequency_hz=1.0',
+                          '--no-plot', '--quiet', '--out', str(run)], cwd=root,
+                         env=dict(os.environ, PYTHONPATH=str(root)), capture_output=True,
+                         text=True, timeout=300)
+    assert got.returncode == 0, got.stderr[-3000:]
+    assert cli.main(['report', str(run / 'run.mcap'), '--out', str(tmp_path / 'rep')]) == 0
+    text = (tmp_path / 'rep' / 'report.html').read_text(encoding='utf-8')
+    assert text.count('<img class="figure"') == FIGURES
+    for node in ('sim_plant', 'reference', 'impedance_controller', 'gait_phase', 'recorder'):
+        assert f'<b>{node}.log</b>' in text, node
+    assert '<code>graph.mode</code></td><td>lockstep</td>' in text
+    assert '<h1>run: bench_sine (stable)</h1>' in text
