@@ -338,6 +338,15 @@ def _plt() -> Any:
 def plot_cycles(summary: Mapping[str, Any], path: Path) -> Path:
     """Tracking error and electrical energy per analysed cycle."""
     plt = _plt()
+    fig = cycles_figure(summary)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def cycles_figure(summary: Mapping[str, Any]) -> Any:
+    """The figure of :func:`plot_cycles` (open; the caller closes it)."""
+    plt = _plt()
     cyc = summary.get('per_cycle') or []
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
     n = [c['cycle'] for c in cyc]
@@ -357,9 +366,7 @@ def plot_cycles(summary: Mapping[str, Any], path: Path) -> Path:
     ax2.xaxis.set_major_locator(MaxNLocator(integer=True))  # a cycle count: no 1.25, 1.5
     if not cyc:
         ax1.set_title('no complete cycle in the run')
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def plot_torque_angle(cols: Mapping[str, np.ndarray], stiffness_nm_per_rad: float,

@@ -67,3 +67,17 @@ def test_figures_are_written(which: str, request: pytest.FixtureRequest, tmp_pat
     assert p.stat().st_size > 30_000 and q.stat().st_size > 20_000
     empty = gc.plot_gait_cycles(log.columns, log.scenario.params, [], tmp_path / 'e.png')
     assert empty.stat().st_size > 1000
+
+
+def test_cycle_counts_have_integer_ticks(gait_fsm_log: RunLog) -> None:
+    import matplotlib.pyplot as plt
+
+    from csea_ros.analysis.report import cycles_figure
+    fig = cycles_figure(summarise(gait_fsm_log))  # cycles 1 and 2: matplotlib would put 1.25
+    try:
+        fig.canvas.draw()
+        ticks = fig.axes[1].get_xticks()
+        shown = [t for t in ticks if fig.axes[1].get_xlim()[0] <= t <= fig.axes[1].get_xlim()[1]]
+        assert shown and all(float(t).is_integer() for t in shown), ticks
+    finally:
+        plt.close(fig)
