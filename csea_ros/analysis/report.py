@@ -8,7 +8,7 @@ import dataclasses
 import json
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -181,12 +181,14 @@ STREAM_THRESHOLD_BYTES = 64 * 2 ** 20
 
 def summarise_file(path: str | Path, scenario_name: str | None = None,
                    sets: list[tuple[str, Any]] | None = None, cycles_from: str = 'reference',
-                   read: str = 'auto', workers: int = 2
+                   read: str = 'auto', workers: int = 2,
+                   on_part: Callable[[int, int], None] | None = None
                    ) -> tuple[LoadedRun, Scenario, dict, RunLog]:
     """Open, segment and evaluate a recording.  ``read``: ``whole`` (read the file into
     memory), ``stream`` (window by window, :mod:`csea_ros.analysis.stream`: several worker
     processes for a complete file, sequential windows for a truncated one), ``auto`` (stream
-    files above 64 MB when segmenting by the reference)."""
+    files above 64 MB when segmenting by the reference).  ``on_part(done, total)``: progress of
+    a streamed complete file, which is then read in four parts per worker."""
     p = Path(path)
     if read == 'auto':
         big = p.is_file() and p.stat().st_size > STREAM_THRESHOLD_BYTES
@@ -198,7 +200,9 @@ def summarise_file(path: str | Path, scenario_name: str | None = None,
         def make_scenario(run: Run) -> Scenario:
             return scenario_of(run, scenario_name, sets)
         try:
-            got = stream.parallel_columns(p, make_scenario, topics=topics, workers=workers)
+            got = stream.parallel_columns(p, make_scenario, topics=topics, workers=workers,
+                                          parts_per_worker=4 if on_part else 1,
+                                          on_part=on_part)
             caught: list[str] = []
             if got is not None:
                 cols, counts, scenario, problems = got
@@ -238,6 +242,34 @@ def bag_errors() -> tuple[type[Exception], ...]:
 
 
 # -- Table 7.3 ----------------------------------------------------------------------------------
+def run_labels(paths: list[str | Path]) -> list[str]:
+    """A short label per run that tells the runs apart: the run's directory (csea-run names its
+    file ``run.mcap``, so the directory names the run) or the file's stem, with as many parent
+    directories as it takes to make the labels unique."""
+    parts = []
+    for p in paths:
+        q = list(Path(p).with_suffix('').parts)
+        if len(q) > 1 and q[-1] == 'run':
+            q = q[:-1]
+        parts.append(q or [str(p)])
+    depth = [1] * len(parts)
+    while True:
+        labels = ['/'.join(q[-d:]) for q, d in zip(parts, depth, strict=True)]
+        seen: dict[str, list[int]] = {}
+        for i, lab in enumerate(labels):
+            seen.setdefault(lab, []).append(i)
+        grown = False
+        for same in seen.values():
+            if len(same) < 2:
+                continue
+            for i in same:
+                if depth[i] < len(parts[i]):
+                    depth[i] += 1
+                    grown = True
+        if not grown:
+            return labels
+
+
 COMPARE_FIELDS = ('actuator_error_max_deg', 'knee_error_max_deg', 'electrical_energy_j')
 
 
@@ -269,19 +301,25 @@ def compare_row(name: str, summary: Mapping[str, Any]) -> dict[str, Any]:
     return row
 
 
+def _fit(text: str, width: int) -> str:
+    """``text`` cut to ``width`` from the left: the end of a label is what tells runs apart."""
+    return text if len(text) <= width else '…' + text[-(width - 1):]
+
+
 def format_compare(rows: list[dict[str, Any]]) -> str:
     def cell(mean: float | None, std: float | None, digits: int) -> str:
         return '-' if mean is None else f'{mean:.{digits}f} ({std:.{digits}f})'
-    head = (f'{"run":<28} {"cycles":>6}  {"act. error max deg":>20}  {"knee error max deg":>20}'
-            f'  {"E_el per cycle J":>20}  stable')
+    head = (f'{"run":<28} {"scenario":<20} {"cycles":>6}  {"act. error max deg":>20}  '
+            f'{"knee error max deg":>20}  {"E_el per cycle J":>20}  stable')
     lines = ['Table 7.3 layout: mean (standard deviation) over the analysed cycles', head,
              '-' * len(head)]
     for r in rows:
         if 'error' in r:
-            lines.append(f'{r["run"]:<28} {"-":>6}  {r["error"]}')
+            lines.append(f'{r["run"]:<28} {"-":<20} {"-":>6}  {r["error"]}')
             continue
         lines.append(
-            f'{r["run"][:28]:<28} {r["cycles"]:>6}  '
+            f'{_fit(r["run"], 28):<28} {_fit(str(r.get("scenario") or "-"), 20):<20} '
+            f'{r["cycles"]:>6}  '
             f'{cell(r["actuator_error_max_deg_mean"], r["actuator_error_max_deg_std"], 3):>20}  '
             f'{cell(r["knee_error_max_deg_mean"], r["knee_error_max_deg_std"], 3):>20}  '
             f'{cell(r["electrical_energy_j_mean"], r["electrical_energy_j_std"], 2):>20}  '
@@ -300,6 +338,15 @@ def _plt() -> Any:
 def plot_cycles(summary: Mapping[str, Any], path: Path) -> Path:
     """Tracking error and electrical energy per analysed cycle."""
     plt = _plt()
+    fig = cycles_figure(summary)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def cycles_figure(summary: Mapping[str, Any]) -> Any:
+    """The figure of :func:`plot_cycles` (open; the caller closes it)."""
+    plt = _plt()
     cyc = summary.get('per_cycle') or []
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
     n = [c['cycle'] for c in cyc]
@@ -313,13 +360,13 @@ def plot_cycles(summary: Mapping[str, Any], path: Path) -> Path:
     ax2.set_ylabel('energy per cycle (J)')
     ax2.set_xlabel('cycle')
     ax2.legend(fontsize=8)
+    from matplotlib.ticker import MaxNLocator
     for ax in (ax1, ax2):
         ax.grid(True, lw=0.3)
+    ax2.xaxis.set_major_locator(MaxNLocator(integer=True))  # a cycle count: no 1.25, 1.5
     if not cyc:
         ax1.set_title('no complete cycle in the run')
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def plot_torque_angle(cols: Mapping[str, np.ndarray], stiffness_nm_per_rad: float,
@@ -398,6 +445,14 @@ def plot_all(loaded: LoadedRun, scenario: Scenario, summary: Mapping[str, Any],
     except TopicNotFoundError:
         pass
     paths.append(plot_fsm(c, out_dir / 'fsm.png', phase))
+    from . import gait_cycle as gc
+    cycles = gc.analysed_cycles(summary)
+    unit = gc.cycle_unit(scenario.reference.trajectory)
+    paths.append(gc.plot_gait_cycles(c, scenario.params, cycles, out_dir / 'gait_cycle.png',
+                                     title=scenario.name, unit=unit))
+    paths.append(gc.plot_torque_angle_cycles(c, scenario.params, cycles,
+                                             out_dir / 'torque_angle_cycles.png',
+                                             title=scenario.name))
     return paths
 
 
