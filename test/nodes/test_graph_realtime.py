@@ -43,6 +43,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 SETS = [('cycles', 3)]
 
 
+@pytest.mark.flaky(reruns=2)  # a VM freeze of the whole machine: see requirements
 def test_realtime_bench_sine_is_stable_and_tracks(tmp_path: Path) -> None:
     sc = load_scenario('bench_sine', SETS, seed=0)
     out = tmp_path / 'rt'

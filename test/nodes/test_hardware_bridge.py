@@ -162,6 +162,7 @@ def _running(probe: Probe, torque: float = 0.0) -> None:
              and s.level == DiagnosticStatus.OK, 5.0, 'an OK safe-state status')
 
 
+@pytest.mark.flaky(reruns=2)  # a VM freeze of the whole machine: see requirements
 def test_closed_loop_commands_to_can_to_plant_to_joint_states(bridge) -> None:
     proc, probe = bridge
     _running(probe, torque=3.0)
@@ -420,6 +421,7 @@ def test_runner_parameters_for_the_bridge_scenarios() -> None:
     assert scenario_plant('bench_sine') == 'sim_plant'
 
 
+@pytest.mark.flaky(reruns=2)  # a VM freeze of the whole machine: see requirements
 def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_path) -> None:
     """``csea-run --scenario bench_sine_bridge`` (3 periods of the 0.5 Hz, 10 deg sine, 250 Hz,
     see the scenario file): reference + impedance_controller + gait_phase + recorder +

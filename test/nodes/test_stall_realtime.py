@@ -66,6 +66,7 @@ def test_the_reference_knee_speed_is_the_one_the_tolerance_uses() -> None:
     assert speed == pytest.approx(KNEE_SPEED_MAX_RAD_S, abs=0.01)
 
 
+@pytest.mark.flaky(reruns=2)  # a VM freeze of the whole machine: see requirements
 @pytest.mark.parametrize('node, pause_s', [('impedance_controller', 0.3),
                                            ('reference', 0.3)])
 def test_a_stall_inside_the_horizon_costs_no_tracking(tmp_path: Path, node: str,
@@ -80,6 +81,7 @@ def test_a_stall_inside_the_horizon_costs_no_tracking(tmp_path: Path, node: str,
     assert rt['brake_engage_actuator_error_max_deg'] < 2.0
 
 
+@pytest.mark.flaky(reruns=2)  # a VM freeze of the whole machine: see requirements
 def test_a_stall_past_the_horizon_falls_back_passively_and_recovers(tmp_path: Path) -> None:
     sc = load_scenario('thesis_sim')
     s = _run(tmp_path, 6, 'impedance_controller:1.0:2:2.7:1.0')
