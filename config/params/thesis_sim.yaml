@@ -47,6 +47,10 @@ controller:
     trigger: reference             # GRF -> 1, rise of theta_a,d -> 2, theta_a,d' < 0 -> 3
     rise_velocity_rad_per_s: 0.25
     min_stance_fraction: 0.4
+safety:
+  # The thesis's simulated drive is unlimited: 60 N m / (i_G 74 x k_tau) = 22 A.  The rig's
+  # EPOS 24/5 gives 10 A (test_bench.yaml keeps the default).
+  motor_peak_current_a: 22.0
 sensors:
   encoder_counts_per_output_rev: 0.0   # ideal (section 6.4)
   imu_rate_hz: 0.0

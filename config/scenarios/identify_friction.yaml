@@ -6,6 +6,10 @@ description: >-
   pendulum) and is fitted with Eq 7.3, every coefficient >= 0 (passivity, Eq 7.4).
 params: test_bench
 overrides:
+  # the identification set-ups of section 7.3 remove the series spring (the spring-torque
+  # estimate is meaningless) and drive the actuator open loop: the supervisor is off, a person
+  # watches the bench
+  safety: {enabled: false}
   load: {detached: true}
   controller:
     friction_compensation: false

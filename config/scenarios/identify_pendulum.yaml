@@ -7,6 +7,10 @@ description: >-
   csea-analyze identify reads both parts from one run.
 params: test_bench
 overrides:
+  # the identification set-ups of section 7.3 remove the series spring (the spring-torque
+  # estimate is meaningless) and drive the actuator open loop: the supervisor is off, a person
+  # watches the bench
+  safety: {enabled: false}
   load:
     detached: true
     fixture_stiffness_nm_per_rad: 2000.0   # stiff clamp (about 80 rad/s with I_a, I_p)

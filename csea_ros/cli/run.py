@@ -579,8 +579,16 @@ def main(argv: list[str] | None = None) -> int:
         if rt['knee_error_max_deg'] is None or rt['knee_error_max_deg'] >= limit or \
                 rt['actuator_error_max_deg'] >= limit:
             summary['stable'] = False
+    from ..analysis.faults import recorded_faults
+    faults = recorded_faults(run)
+    if faults:  # a latched fault: the run is not the scenario's, whatever the errors
+        summary['faults'] = faults
+        summary['stable'] = False
     from .sim import format_summary, write_plot
     print(format_summary(summary))
+    for f in faults:
+        print(f'  FAULT at {f["t_s"]:.3f} s ({f["source"]}): {f["name"]}'
+              + (f': {f["reason"]}' if f['reason'] else ''))
     if 'plant_time' in summary:
         rt = summary['plant_time']
         print(f'  every plant sample: knee error max {rt["knee_error_max_deg"]:.3f} deg, '

@@ -1091,6 +1091,39 @@ class EposDriver:
         self._validate_feedback(feedback)
         return feedback
 
+    def sample_feedback(self) -> DriveFeedback | None:
+        """The encoder in a drive fault: a SYNC without a setpoint and the TPDOs it answers
+        (the drive keeps its PDOs in NMT operational whatever its device state).  None when the
+        drive is not reachable (no or a lost heartbeat, not connected) or did not answer."""
+        if self.network is None or self._hb_last_s is None or self.read_only or (
+                self._fault is not None and self._fault.source == 'heartbeat'):
+            return None
+        timeout_s = self.config.feedback_timeout_s
+        assert timeout_s is not None
+        self.keep_alive()
+        try:
+            with self._io_lock:
+                seq = self._transmit_sync(waiting=True)
+                deadline = time.monotonic() + timeout_s
+                with self._fb_cond:
+                    while self._complete is None or self._complete[0] != seq:
+                        remaining = deadline - time.monotonic()
+                        if remaining <= 0:
+                            break
+                        self._fb_cond.wait(remaining)
+                    self._waiting_seq = None
+                    complete = self._complete
+                    fresh = complete is not None and complete[0] == seq
+        except can.CanError:
+            return None
+        if complete is None or not fresh:
+            return None
+        feedback = self._decode_feedback(complete, True)
+        # only plausibility: the device state is known to be a fault (no new latch from here)
+        if abs(feedback.velocity_rpm) > self.config.max_speed_rpm:
+            return None
+        return feedback
+
     def _transmit_sync(self, waiting: bool = False) -> int:
         """Send one SYNC and register it as awaiting TPDO1 and TPDO2; returns its number."""
         assert self.network is not None

@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from .device_law import DeviceLaw, evaluate_law, law_setpoint
+from .energy_tank import EnergyTank, GainBlend
 from .filters import LowPass
 from .friction import friction_magnitude, friction_torque
 from .fsm import BrakeStateMachine, FsmState
@@ -137,6 +139,7 @@ class ControlOutput:
     storage_function: float
     saturated: bool
     law: DeviceLaw | None = None  # what the command carries to the device
+    tank_energy_j: float = 0.0  # the passivity tank (model/energy_tank.py)
 
 
 # A gap between two control steps longer than this is a stall of the controller: its FSM is
@@ -179,6 +182,17 @@ class ImpedanceController:
         self.law_damping = tuple(r * g.damping_d_nm_s_per_rad for r, g in pairs)
         self.law_spring_gain = tuple(1.0 - r for r in ratios)
         self.law_ratio = tuple(ratios)
+        sp = params.safety
+        self.tank = EnergyTank(sp.energy_tank_initial_j, sp.energy_tank_max_j,
+                               sp.energy_tank_min_j)
+        self.blend = GainBlend(c.gain_blend_s, c.period_s, max(self.law_stiffness),
+                               max(self.law_damping), self.tank)
+        # set by the safety supervisor's reaction (csea_ros.safety): NO_BRAKE holds stance by
+        # impedance (swing-extension gains, the higher damping), CURRENT_LIMITED lowers the limit
+        self.brake_allowed = True
+        self.torque_limit_override: float | None = None
+        # asked when the FSM enters stance: (t_s, actuator error, velocity) -> lock allowed
+        self.lock_guard: Callable[[float, float, float], bool] | None = None
         self.fsm = BrakeStateMachine(c.fsm)
         self._ahead_key: tuple | None = None
         self._ahead: tuple = ([], [], [], [])
@@ -205,18 +219,27 @@ class ImpedanceController:
         return ff
 
     def plan(self, state: FsmState, ref: ReferencePoint, ahead: GridSamples | None = None,
-             t_ns: int = 0) -> DeviceLaw:
+             t_ns: int = 0, gains: tuple[int, float, float] | None = None) -> DeviceLaw:
         """The law from now (knot 0 at ``t_ns``: ``ref`` in ``state``) over the reference's
         samples ``ahead``.  Their FSM states are predicted by a copy of the FSM on the reference
         and its expected ground contact; that part is kept while neither the samples nor the
         FSM change (it is the same for the next periods until the next sample is passed)."""
-        ff0 = self.feedforward(int(state), ref)
+        law_state = self._law_state(int(state))
+        ff0 = self.feedforward(law_state, ref)
         measured_friction = self.friction if (self.friction is not None
                                               and not self.friction_uses_desired) else None
+        stiffness, damping = self.law_stiffness, self.law_damping
+        if gains is not None:  # the blended gains of the state applied now
+            i, k, d = gains
+            if k != stiffness[i] or d != damping[i]:
+                stiffness = tuple(k if j == i else x for j, x in enumerate(stiffness))
+                damping = tuple(d if j == i else x for j, x in enumerate(damping))
+        limit = self.torque_limit if self.torque_limit_override is None else \
+            min(self.torque_limit, self.torque_limit_override)
         if ahead is None or not ahead.t_s:
             return DeviceLaw(0.0, 0.0, [ref.actuator[0]], [ref.actuator[1]], [ff0],
-                             [int(state)], self.law_stiffness, self.law_damping,
-                             self.law_spring_gain, self.stiffness, self.torque_limit,
+                             [law_state], stiffness, damping,
+                             self.law_spring_gain, self.stiffness, limit,
                              measured_friction)
         fsm = self.fsm
         key = (ahead.first_ns, len(ahead.t_s), ahead.t_s[-1],
@@ -225,11 +248,20 @@ class ImpedanceController:
             self._ahead_key = key
             self._ahead = self._plan_ahead(ahead)
         angle, velocity, ff, states = self._ahead
+        if not self.brake_allowed:
+            states = [self._law_state(x) for x in states]
         return DeviceLaw((ahead.first_ns - t_ns) * 1e-9, ahead.spacing_ns * 1e-9,
                          [ref.actuator[0], *angle], [ref.actuator[1], *velocity], [ff0, *ff],
-                         [int(state), *states], self.law_stiffness, self.law_damping,
-                         self.law_spring_gain, self.stiffness, self.torque_limit,
+                         [law_state, *states], stiffness, damping,
+                         self.law_spring_gain, self.stiffness, limit,
                          measured_friction)
+
+    def _law_state(self, state: int) -> int:
+        """The state the law carries: stance without the brake (the supervisor's NO_BRAKE) is
+        held by impedance with the swing-extension gains."""
+        if state == FsmState.STANCE and not self.brake_allowed:
+            return int(FsmState.SWING_EXTENSION)
+        return state
 
     def _plan_ahead(self, ahead: GridSamples) -> tuple[list[float], list[float], list[float],
                                                         list[int]]:
@@ -272,6 +304,7 @@ class ImpedanceController:
         last, self._last_step_s = self._last_step_s, t_s
         if last is not None and t_s - last > RESYNC_GAP_S:
             self.resync(t_s)
+        before = self.fsm.state
         state = self.fsm.update(t_s, ref.progress, ref.cycle_period_s, ref.actuator[1],
                                 ground_contact)
         velocity = self.velocity_filter(meas.actuator_velocity)
@@ -279,17 +312,25 @@ class ImpedanceController:
         e_a = meas.actuator_angle - ref.actuator[0]
         de_a = velocity - ref.actuator[1]
         e_k = meas.knee_angle - ref.knee[0]
-        law = self.plan(state, ref, ahead, t_ns)
-        if state == FsmState.STANCE:
+        if state == FsmState.STANCE and before != FsmState.STANCE and self.brake_allowed \
+                and self.lock_guard is not None and not self.lock_guard(t_s, e_a, velocity):
+            self.brake_allowed = False  # refused far off: impedance holds this stance
+        if state == FsmState.STANCE and self.brake_allowed:
+            self.blend.hold(e_a)
+            law = self.plan(state, ref, ahead, t_ns)
             return ControlOutput(0.0, True, state, 0.0, 0.0, 0.0, 0.0, spring, velocity, e_a,
-                                 de_a, e_k, 0.0, False, law)
-        g = self.gains[state]
+                                 de_a, e_k, 0.0, False, law, self.tank.energy_j)
+        law_state = self._law_state(int(state))
+        k, d = self.blend.update(self.law_stiffness[law_state], self.law_damping[law_state],
+                                 e_a, de_a)
+        law = self.plan(state, ref, ahead, t_ns, (law_state, k, d))
+        g = self.gains[FsmState(law_state)]
         # the torque of this period: the device's function at age 0
         lt = evaluate_law(law, law_setpoint(law, 0.0), meas.actuator_angle, velocity, spring)
         total = lt.total
-        saturated = abs(total) > self.torque_limit
+        saturated = abs(total) > law.torque_limit
         if saturated:
-            total = math.copysign(self.torque_limit, total)
+            total = math.copysign(law.torque_limit, total)
         # its parts in the thesis's terms, for the logs: u_ci of Eq 6.19 and Eq 6.3's two terms
         u = tracking_input(g.inertia_d_kg_m2, self.stiffness, g.stiffness_d_nm_per_rad,
                            g.damping_d_nm_s_per_rad, ref.actuator, ref.knee[0],
@@ -299,4 +340,4 @@ class ImpedanceController:
         storage = storage_function(self.inertia, self.stiffness, g.stiffness_d_nm_per_rad,
                                    de_a, e_a, e_k)
         return ControlOutput(total, False, state, u, t_imp, t_shape, t_fr, spring, velocity, e_a,
-                             de_a, e_k, storage, saturated, law)
+                             de_a, e_k, storage, saturated, law, self.tank.energy_j)

@@ -40,7 +40,11 @@ The device's rules (:class:`LawEvaluator`), one implementation for every device:
   that holds is kept while the plan (or, past it, the last plan) says stance: it carries the
   person's weight.  Where the brake is refused the stance knots' law (the swing-flexion gains)
   holds the actuator on its setpoint until it may lock.  While the brake holds, the motor
-  torque is zero (u = 0 in state 1, Eq 6.34).
+  torque is zero (u = 0 in state 1, Eq 6.34), except while the load is handed over: after the
+  brake engages the law's torque stays for ``brake_engage_overlap_s`` (the brake's torque
+  rises with t_12, Eq 5.1) and then ramps out over ``brake_handover_s``; at a release the
+  motor's torque ramps in over ``brake_handover_s`` while the brake still holds, then the brake
+  lets go (0: at once, as the thesis).
 Pure Python, no ROS.
 """
 from __future__ import annotations
@@ -206,6 +210,8 @@ class DeviceLawConfig:
     passive_damping_nm_s_per_rad: float  # before any law has come
     torque_limit_nm: float  # the device's own limit (the law's may be lower)
     spring_stiffness_nm_per_rad: float  # before any law has come
+    brake_engage_overlap_s: float = 0.0  # the law's torque stays this long after engaging
+    brake_handover_s: float = 0.0  # then ramps out over this; a release ramps in over this
 
     @staticmethod
     def from_params(params: SystemParams) -> DeviceLawConfig:
@@ -219,7 +225,8 @@ class DeviceLawConfig:
                                c.brake_engage_max_speed_rad_per_s,
                                ratio * g.damping_d_nm_s_per_rad,
                                params.actuator.torque_limit_nm,
-                               params.actuator.stiffness_nm_per_rad)
+                               params.actuator.stiffness_nm_per_rad,
+                               c.brake_engage_overlap_s, c.brake_handover_s)
 
 
 @dataclass
@@ -263,6 +270,10 @@ class LawEvaluator:
         self._max_step = 2.0 * c.torque_limit_nm * c.period_s / ramp
         self.last_torque = 0.0
         self._rate_limited = False
+        self._overlap_ns = int(round(c.brake_engage_overlap_s * 1e9))
+        self._handover_ns = int(round(c.brake_handover_s * 1e9))
+        self._engaged_at_ns: int | None = None
+        self._release_at_ns: int | None = None  # a release's ramp-in started here
 
     def start_locked(self) -> None:
         """The run starts with the brake holding (stance at t = 0)."""
@@ -306,20 +317,44 @@ class LawEvaluator:
             if self.fallback_since_ns is None:
                 self.fallback_since_ns = now_ns
         sp = law_setpoint(law, age)
+        # the share of the law's torque while the brake hands over (1: the law alone)
+        share = 1.0
         if sp.fsm_state == STANCE:
+            self._release_at_ns = None
             if not self.brake_on:
                 c = self.config
                 self.brake_on = (abs(actuator_angle - sp.angle) <= c.brake_engage_tolerance_rad
                                  and abs(velocity) <= c.brake_engage_max_speed_rad_per_s)
+                if self.brake_on:
+                    self._engaged_at_ns = now_ns
+            if self.brake_on:  # engaged at start_locked(): long since handed over
+                since = (now_ns - self._engaged_at_ns - self._overlap_ns
+                         if self._engaged_at_ns is not None else self._handover_ns)
+                share = 1.0 if since < 0 else (
+                    1.0 - since / self._handover_ns if since < self._handover_ns else 0.0)
+        elif self.brake_on and self._handover_ns and valid and self.weight >= 1.0:
+            # a release: the motor takes the load first, then the brake lets go
+            if self._release_at_ns is None:
+                self._release_at_ns = now_ns
+            since = now_ns - self._release_at_ns
+            if since < self._handover_ns:
+                share = since / self._handover_ns
+            else:
+                self.brake_on = False
         else:
             self.brake_on = False
-        if self.brake_on:
+        if self.brake_on and share <= 0.0:
             self.last_torque = 0.0
             return DeviceOutput(0.0, True, self.weight, valid, sp.fsm_state, sp, None, velocity,
                                 spring)
         lt = evaluate_law(law, sp, actuator_angle, velocity, spring)
         torque = lt.total
         limit = min(law.torque_limit, self.config.torque_limit_nm)
+        if self.brake_on:  # handing over (Eq 5.1: the brake's torque rises with t_12)
+            torque = saturate(share * torque, limit)
+            self.last_torque = torque
+            return DeviceOutput(torque, True, self.weight, valid, sp.fsm_state, sp, lt, velocity,
+                                spring)
         if self.weight < 1.0:
             # a blend of the law and a pure damper: stiffness, feed-forward and spring feedback
             # scaled by the weight, the damping kept

@@ -137,3 +137,29 @@ def evaluate(cols: Mapping[str, np.ndarray], params: SystemParams, *,
         'cycle_period_s': cycle_period_s if math.isfinite(cycle_period_s) else None,
         'per_cycle': per_cycle,
     }
+
+
+def switch_figures(cols: Mapping[str, np.ndarray], period_s: float,
+                   window_s: float = 0.02) -> dict:
+    """Torque steps at FSM switches and the actuator error at brake release.
+
+    ``torque_step_max_nm`` by transition ("1-2" release, "2-3", "3-1"/"2-1" engage): the largest
+    change of the applied torque from one period to the next within ``window_s`` from the
+    switch (a blend spreads a step over several periods; the gait's own change per period is
+    a small fraction of a newton metre at 1 kHz).  ``release_error_deg``: the largest actuator
+    error within 50 ms of a release (a setpoint that jumped at the release shows here)."""
+    state = np.asarray(cols['fsm_state'])
+    torque = np.asarray(cols['torque_command'])
+    err = np.asarray(cols['actuator_angle']) - np.asarray(cols['actuator_angle_d'])
+    n_win = max(1, int(round(window_s / period_s)))
+    n_rel = max(1, int(round(0.05 / period_s)))
+    steps: dict[str, float] = {}
+    release = 0.0
+    for k in np.flatnonzero(state[1:] != state[:-1]) + 1:
+        key = f'{int(state[k - 1])}-{int(state[k])}'
+        seg = torque[k - 1:k + n_win + 1]
+        step = float(np.max(np.abs(np.diff(seg)))) if seg.size > 1 else 0.0
+        steps[key] = max(steps.get(key, 0.0), step)
+        if state[k - 1] == 1:
+            release = max(release, float(np.max(np.abs(err[k:k + n_rel]))))
+    return {'torque_step_max_nm': steps, 'release_error_deg': math.degrees(release)}

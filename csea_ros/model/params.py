@@ -329,6 +329,16 @@ class ControllerParams:
     recovery_ramp_s: float = 0.05  # fresh law after a fallback: blended back in over this
     brake_engage_tolerance_rad: float = 0.035  # the brake locks only this near its setpoint
     brake_engage_max_speed_rad_per_s: float = 0.5  # ... and only this slow
+    # FSM switches: the gains move to the new state's over this (0: at once, as the thesis);
+    # stiffness increases are paid from the energy tank (safety.energy_tank_*)
+    gain_blend_s: float = 0.0
+    # the device keeps the law's torque this long after it engages the brake (its torque rises
+    # with t_12 of Eq 5.1): the loaded spring is never left to an unheld actuator
+    brake_engage_overlap_s: float = 0.0
+    # ... and then hands the load over to the brake over this (a ramp to zero instead of a
+    # step); a release ramps the motor up to the law's torque over this while the brake still
+    # holds, then releases (0: both at once, as the thesis)
+    brake_handover_s: float = 0.0
 
     def validate(self, prefix: str = 'controller') -> None:
         _positive(f'{prefix}.rate_hz', self.rate_hz)
@@ -345,7 +355,8 @@ class ControllerParams:
         _positive(f'{prefix}.max_state_age_s', self.max_state_age_s)
         self.fsm.validate(f'{prefix}.fsm')
         for name in ('command_horizon_s', 'fallback_ramp_s', 'recovery_ramp_s',
-                     'brake_engage_tolerance_rad', 'brake_engage_max_speed_rad_per_s'):
+                     'brake_engage_tolerance_rad', 'brake_engage_max_speed_rad_per_s',
+                     'gain_blend_s', 'brake_engage_overlap_s', 'brake_handover_s'):
             _non_negative(f'{prefix}.{name}', getattr(self, name))
         for name in ('reference_horizon_s', 'reference_knot_spacing_s'):
             _positive(f'{prefix}.{name}', getattr(self, name))
@@ -368,6 +379,64 @@ class ControllerParams:
         if self.command_horizon_s <= 0:
             return 0
         return int(math.ceil(self.command_horizon_s / self.reference_knot_spacing_s - 1e-9)) + 1
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Limits of the safety supervisor (:mod:`csea_ros.safety`), one fault code each.
+
+    Sources: the spring's allowable torque tau_s,a = 58.2 N m (thesis section 5.4); the motor's
+    continuous current from the thesis's 12.8 N m continuous output torque with i_G = 100
+    (section 5.4): 0.128 N m / k_tau = 3.47 A; the winding's thermal time constant 43.1 s and
+    the maximum speed 10 000 rpm from maxon's EC 45 flat 70 W data sheet (current catalogue
+    edition; the thesis's Appendix B.6 copy is not in this repository: check the motor on the
+    rig); the peak current 10 A is the EPOS 24/5's maximum output current.  Range, velocity and
+    tracking limits are our choices (README, "Safety supervisor").
+    """
+
+    enabled: bool = True
+    range_margin_rad: float = 0.05  # the knee's allowed range: the end stops narrowed by this
+    max_knee_velocity_rad_per_s: float = 12.0
+    max_motor_speed_rad_per_s: float = 1047.2  # 10 000 rpm; at the output / gear_ratio
+    spring_allowable_torque_nm: float = 58.2  # tau_s,a (section 5.4)
+    motor_peak_current_a: float = 10.0  # EPOS 24/5 maximum output current
+    motor_continuous_current_a: float = 3.47  # 12.8 N m at i_G 100 / k_tau (section 5.4)
+    thermal_time_constant_s: float = 43.1  # winding (maxon data sheet)
+    thermal_reset_level: float = 0.8  # I2t load (1 = continuous) below which a reset is allowed
+    max_tracking_error_rad: float = 0.26  # actuator error outside stance (15 deg)
+    tracking_error_time_s: float = 0.1  # ... for this long
+    brake_slip_rad: float = 0.035  # actuator motion while the brake holds (2 deg)
+    brake_settle_s: float = 0.05  # the lock position is taken this long after engaging
+    brake_refuse_error_rad: float = 0.087  # a lock commanded this far off is refused (5 deg)
+    brake_refuse_speed_rad_per_s: float = 1.5  # ... or this fast
+    limit_debounce_s: float = 0.005  # range, velocity and spring limits hold this long first
+    stale_input_limit_s: float = 2.0  # inputs missing this long latch (shorter: degrade only)
+    oscillation_amplitude_nm: float = 5.0  # spring-torque swing about its slow mean
+    oscillation_half_cycles: float = 4.0  # ... this many sign changes (a whole number)
+    oscillation_window_s: float = 1.0  # ... within this window, while the brake holds
+    oscillation_mean_cutoff_hz: float = 1.0  # the slow mean's low-pass
+    oscillation_filter_hz: float = 8.0  # the spring torque smoothed first (noise)
+    energy_tank_initial_j: float = 0.5  # the passivity tank (Franken et al. 2011)
+    energy_tank_max_j: float = 2.0
+    energy_tank_min_j: float = 0.01
+
+    def validate(self, prefix: str = 'safety') -> None:
+        for f in dataclasses.fields(self):
+            if f.name != 'enabled':
+                _positive(f'{prefix}.{f.name}', getattr(self, f.name))
+        n = self.oscillation_half_cycles
+        if n < 2 or n != int(n):
+            raise ParameterError(f'{prefix}.oscillation_half_cycles: a whole number >= 2, got '
+                                 f'{n!r}')
+        if self.motor_continuous_current_a > self.motor_peak_current_a:
+            raise ParameterError(f'{prefix}.motor_continuous_current_a: must not exceed '
+                                 'motor_peak_current_a')
+        if not self.energy_tank_min_j < self.energy_tank_initial_j <= self.energy_tank_max_j:
+            raise ParameterError(f'{prefix}: need energy_tank_min_j < energy_tank_initial_j <= '
+                                 'energy_tank_max_j')
+        if self.thermal_reset_level >= 1.0:
+            raise ParameterError(f'{prefix}.thermal_reset_level: must be below 1 (the '
+                                 'continuous rating)')
 
 
 @dataclass(frozen=True)
@@ -402,6 +471,7 @@ class SystemParams:
     drivetrain: DrivetrainParams = field(default_factory=DrivetrainParams)
     controller: ControllerParams = field(default_factory=ControllerParams)
     sensors: SensorParams = field(default_factory=SensorParams)
+    safety: SafetyParams = field(default_factory=SafetyParams)
 
     def validate(self) -> SystemParams:
         self.actuator.validate('actuator')
@@ -410,6 +480,9 @@ class SystemParams:
         self.drivetrain.validate('drivetrain')
         self.controller.validate('controller')
         self.sensors.validate('sensors')
+        self.safety.validate('safety')
+        if self.safety.range_margin_rad * 2 >= self.load.knee_max_rad - self.load.knee_min_rad:
+            raise ParameterError('safety.range_margin_rad: leaves no range inside the end stops')
         return self
 
 

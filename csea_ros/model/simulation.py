@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+# the supervisor is part of the model layer (pure; csea_ros.safety imports only model code)
+from ..safety.supervised import SupervisedController
+from ..safety.supervisor import Supervisor
 from .control import ControlOutput, ImpedanceController, Measurement, ReferencePoint
 from .device_law import DeviceLawConfig, DeviceOutput, LawEvaluator
 from .fsm import FsmState
@@ -43,6 +46,7 @@ class RunLog:
     columns: dict[str, np.ndarray]
     period_s: float
     scenario: Scenario
+    faults: list[dict] = field(default_factory=list)  # latched faults: code, name, reason, t_s
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.columns[key]
@@ -184,9 +188,27 @@ def diverged(s: PlantState) -> bool:
     return not (math.isfinite(s.actuator_angle) and abs(s.actuator_angle) < 1e3)
 
 
+class Injection:
+    """Fault injection into :func:`simulate` (the fault suite): override what is needed."""
+
+    def measurement(self, k: int, measured: tuple[float, float, float]
+                    ) -> tuple[float, float, float]:
+        """(actuator angle, actuator velocity, knee angle) as the controller receives them in
+        period k (its input topic; the device keeps its own measurement)."""
+        return measured
+
+    def applied(self, k: int, applied: DeviceOutput) -> DeviceOutput:
+        """What the device applies to the plant in period k (a stuck brake, ...)."""
+        return applied
+
+    def before_step(self, k: int, supervised: SupervisedController) -> None:
+        """Before the controller's step k (an estop, a parameter change, ...)."""
+
+
 def simulate(scenario: Scenario, gait: GaitModel | None = None,
              duration_s: float | None = None,
-             outages: Sequence[tuple[float, float]] = ()) -> RunLog:
+             outages: Sequence[tuple[float, float]] = (),
+             inject: Injection | None = None) -> RunLog:
     """Run the scenario in process and return the log (deterministic for a given seed).
 
     ``outages``: (start, length) in s of controller stalls: the controller does not step and
@@ -197,6 +219,7 @@ def simulate(scenario: Scenario, gait: GaitModel | None = None,
     period = setup.period_s
     period_ns = int(round(period * 1e9))
     controller = setup.make_controller()
+    supervised = SupervisedController(controller, Supervisor(scenario.params))
     device = setup.make_device()
     plant = setup.make_plant()
     sensors = setup.make_sensors()
@@ -219,15 +242,24 @@ def simulate(scenario: Scenario, gait: GaitModel | None = None,
     out = None
     for k in range(setup.steps):
         measured = sensors.measure(s)
-        meas.actuator_angle, meas.actuator_velocity, meas.knee_angle = measured
+        seen = measured  # what the controller receives (an injection changes only this)
+        if inject is not None:
+            seen = inject.measurement(k, measured)
+            inject.before_step(k, supervised)
+        meas.actuator_angle, meas.actuator_velocity, meas.knee_angle = seen
         rp = reference_point(ref, k)
         t_ns = k * period_ns
         if out is None or not any(a <= k < b for a, b in stalled):
             ahead = buffer.knots_after(t_ns, knots) if buffer is not None else None
-            out = controller.step(float(setup.t[k]), meas, rp, bool(contact[k]), ahead, t_ns)
+            so = supervised.step(float(setup.t[k]), meas, rp, bool(contact[k]), ahead, t_ns)
+            if so.out is None:
+                raise ValueError('simulate: the first measurement must be finite')
+            out = so.out
             # the device evaluates the command's law on the same measurement, at age 0
-            device.command(out.law, t_ns)
+            device.command(None if so.passive else out.law, t_ns)
         applied = device.step(t_ns, *measured)
+        if inject is not None:
+            applied = inject.applied(k, applied)
         rows.append(log_row(setup, k, s, measured, rp, out, applied))
         plant.advance(period, applied.torque_nm, applied.brake_engage, float(load[k]),
                       float(load[k + 1]))
@@ -235,10 +267,13 @@ def simulate(scenario: Scenario, gait: GaitModel | None = None,
             break  # diverged: keep what was logged so far (the evaluation reports unstable)
     table = np.asarray(rows, dtype=float).reshape(-1, len(LOG_COLUMNS))
     cols = {name: table[:, i] for i, name in enumerate(LOG_COLUMNS)}
-    return RunLog(cols, period, scenario)
+    sup = supervised.supervisor
+    faults = [{'code': int(f), 'name': f.name.lower(), 'reason': r,
+               't_s': sup.first_latched_s[f]} for f, r in sup.latched.items()]
+    return RunLog(cols, period, scenario, faults)
 
 
-__all__ = ['LOG_COLUMNS', 'RunLog', 'RunSetup',
+__all__ = ['LOG_COLUMNS', 'Injection', 'RunLog', 'RunSetup',
            'diverged', 'log_row', 'prepare_run', 'simulate', 'FsmState']
 
 
@@ -253,7 +288,11 @@ def summarise(log: RunLog) -> dict:
                        expected_duration_s=sc.run_duration_s)
     meta = {'scenario': sc.name, 'seed': sc.seed, 'duration_s': sc.run_duration_s,
             'control_rate_hz': sc.params.controller.rate_hz, 'samples': len(log)}
-    return {**meta, **summary}
+    out = {**meta, **summary}
+    if log.faults:  # a latched fault: the run is not the scenario's (README, safety)
+        out['faults'] = log.faults
+        out['stable'] = False
+    return out
 
 
 def combine_sweep(key: str, values: list[float], summaries: list[dict]) -> dict:

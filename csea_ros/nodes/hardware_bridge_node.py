@@ -552,6 +552,10 @@ class SimulatedDevices:
 
 # -- bus statistics --------------------------------------------------------------------------
 
+# a simulated run ends by the wall clock at most this long after the scenario's length
+RUN_END_GRACE_S = 2.0
+
+
 def frame_bits(dlc: int) -> int:
     """Worst-case bits of a standard (11-bit) CAN data frame with ``dlc`` bytes including bit
     stuffing and the 3-bit interframe space: 47 + 8 n + floor((34 + 8 n - 1) / 4) (Davis, Burns,
@@ -927,6 +931,9 @@ class HardwareBridgeNode(Node):
                 fb = None
             except EposError as exc:
                 self.get_logger().warning(f'cycle: {exc}', throttle_duration_sec=1.0)
+        elif drive.fault is not None:
+            # the encoder is still readable in a drive fault: joint_states go on (torque 0)
+            fb = drive.sample_feedback()
         est = imu.estimate(now)
         self._last_est = est
         if fb is not None:
@@ -944,11 +951,19 @@ class HardwareBridgeNode(Node):
             self._faults_changed = False
             self._diag_next = now + self._diag_period
             self._publish_diagnostics(stamp, now)
-        if self.duration_limit_s and self.sim is not None and \
-                self.sim.shaft.time_s >= self.duration_limit_s - 0.5 * self.period_s:
-            self.get_logger().info(f'simulated run finished after {self.sim.shaft.time_s:.3f} s '
-                                   f'({self.sim.shaft.steps} SYNCs)')
-            self.finished = True
+        if self.duration_limit_s and self.sim is not None:
+            if self.sim.shaft.time_s >= self.duration_limit_s - 0.5 * self.period_s:
+                self.get_logger().info(f'simulated run finished after '
+                                       f'{self.sim.shaft.time_s:.3f} s '
+                                       f'({self.sim.shaft.steps} SYNCs)')
+                self.finished = True
+            elif now - self._t_start >= self.duration_limit_s + RUN_END_GRACE_S:
+                # a drive fault stops the simulated shaft's time: the run still ends on time
+                self.get_logger().error(
+                    f'run ended by the wall clock after {now - self._t_start:.1f} s with the '
+                    f'simulated shaft at {self.sim.shaft.time_s:.3f} s'
+                    + (f'; latched: {"; ".join(self.faults.values())}' if self.faults else ''))
+                self.finished = True
 
     # -- publishing -------------------------------------------------------------------------------
     def _publish_state(self, stamp: int, fb: Any, est: ShankEstimate) -> None:

@@ -51,6 +51,8 @@ from csea_msgs.msg import (
     KneeReference,
     KneeReferenceTrajectory,
 )
+from csea_msgs.srv import ResetFault
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -63,6 +65,9 @@ from ..model.fsm import FsmState
 from ..model.latency import is_stale, sample_age_s
 from ..model.params import ParameterError, SystemParams, system_from_mapping
 from ..model.trajectory import ReferenceBuffer
+from ..safety.faults import Fault, Reaction
+from ..safety.supervised import SupervisedController
+from ..safety.supervisor import Supervisor
 from .common import (
     LOCKSTEP_DEPTH,
     REALTIME_DEPTH,
@@ -159,6 +164,12 @@ class ImpedanceControllerNode(Node):
                                       self._build, self._apply)
         self.system: SystemParams = self.params.model
         self.controller = ImpedanceController(self.system)
+        self.supervisor = Supervisor(self.system)
+        self.supervised = SupervisedController(self.controller, self.supervisor)
+        self._stale_limit_s = self.system.safety.stale_input_limit_s
+        self._ref_missing_since: int | None = None
+        self._last_state_arrival: float | None = None
+        self._latched_seen: tuple[int, ...] = ()
         self._limits()
         self.last_brake = False
         self.estop = False
@@ -194,6 +205,12 @@ class ImpedanceControllerNode(Node):
                                         'controller_state': self.pub_state,
                                         'reference': self.pub_ref}, subs)
         self.create_subscription(Bool, 'estop', self._on_estop, reliable(10))
+        self.create_service(ResetFault, '~/reset_fault', self._on_reset)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', reliable(10))
+        self._diag_stamp_ns = 0
+        if not self.lockstep:  # lockstep: on change only, stamped with the sample (repeatable)
+            self.create_timer(1.0, self._publish_diagnostics,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.watchdog = None
         if not self.lockstep:
             self.watchdog = self.create_timer(self.max_state_age, self._on_watchdog,
@@ -217,8 +234,14 @@ class ImpedanceControllerNode(Node):
         for f_new, f_old in ((new.velocity_filter, old.velocity_filter),
                              (new.spring_filter, old.spring_filter)):
             f_new.y, f_new.initialised = f_old.y, f_old.initialised
+        # the passivity tank and the applied gains carry over: a gain change is blended in and
+        # paid from the tank like an FSM switch
+        new.tank = old.tank
+        new.blend.tank = old.tank
+        new.blend.stiffness, new.blend.damping = old.blend.stiffness, old.blend.damping
         self.system = system
         self.controller = new
+        self.supervised = SupervisedController(new, self.supervisor)
         self._limits()
 
     def _limits(self) -> None:
@@ -230,6 +253,41 @@ class ImpedanceControllerNode(Node):
     # -- inputs -------------------------------------------------------------------------------
     def _on_estop(self, msg: Bool) -> None:
         self.estop = bool(msg.data)
+        if self.estop:
+            if self.supervisor.latch(Fault.ESTOP, 'estop received', self._now_ns() * 1e-9):
+                self.get_logger().error('estop: latched, passive until ~/reset_fault')
+        else:
+            self.supervisor.clear_cause(Fault.ESTOP)
+
+    def _on_reset(self, request: ResetFault.Request, response: ResetFault.Response
+                  ) -> ResetFault.Response:
+        """Clear the latched faults; refused (nothing changes) while a cause persists."""
+        response.success, response.message = self.supervisor.reset()
+        log = self.get_logger().info if response.success else self.get_logger().warning
+        log(f'reset_fault ({request.reason or "no reason given"}): {response.message}')
+        self._publish_diagnostics()
+        return response
+
+    def _publish_diagnostics(self) -> None:
+        sup = self.supervisor
+        st = DiagnosticStatus()
+        st.name = f'{self.get_name()}: safety supervisor'
+        st.hardware_id = 'knee'
+        reaction = sup.reaction
+        st.level = DiagnosticStatus.OK if not sup.latched else (
+            DiagnosticStatus.ERROR if reaction >= Reaction.PASSIVE else DiagnosticStatus.WARN)
+        st.message = 'ok' if not sup.latched else \
+            f'{reaction.name.lower()}: ' + '; '.join(f'{f.name.lower()}: {r}'
+                                                    for f, r in sup.latched.items())
+        st.values = [KeyValue(key='reaction', value=reaction.name.lower()),
+                     KeyValue(key='tank_energy_j', value=f'{self.controller.tank.energy_j:.4f}'),
+                     KeyValue(key='motor_thermal_load', value=f'{sup.thermal.load:.4f}'),
+                     KeyValue(key='persisting', value=', '.join(
+                         f.name.lower() for f in sup.persisting()))]
+        arr = DiagnosticArray()
+        set_stamp(arr.header.stamp, self._diag_stamp_ns if self.lockstep else self._now_ns())
+        arr.status = [st]
+        self.pub_diag.publish(arr)
 
     def _on_contact(self, msg: GroundContact) -> None:
         self.latest_contact = msg
@@ -252,6 +310,8 @@ class ImpedanceControllerNode(Node):
     def _on_state(self, msg: JointState) -> None:
         ns = stamp_ns(msg.header.stamp)
         self.latest_state = msg
+        self._last_state_arrival = time.monotonic()
+        self.supervisor.clear_cause(Fault.STALE_STATE)
         if self.lockstep:
             if ns in self.answered:  # a repeated sample: answer it again, do not step twice
                 cmd, st = self.answered[ns]
@@ -281,6 +341,12 @@ class ImpedanceControllerNode(Node):
         return self.get_clock().now().nanoseconds
 
     def _on_watchdog(self) -> None:
+        arrival = self._last_state_arrival
+        if arrival is not None and time.monotonic() - arrival > self._stale_limit_s:
+            if self.supervisor.latch(Fault.STALE_STATE, f'no joint state for more than '
+                                     f'{self._stale_limit_s:g} s', self._now_ns() * 1e-9):
+                self.get_logger().error('joint states stopped: latched, passive until '
+                                        '~/reset_fault')
         if time.monotonic_ns() - self.last_output_ns < self.max_state_age * 1e9:
             return
         # no command: the device keeps evaluating the last law while it is valid, then goes
@@ -294,6 +360,7 @@ class ImpedanceControllerNode(Node):
         st.brake_engaged = self.last_brake
         st.fault_code = ControllerState.FAULT_STALE_STATE
         st.fault_reason = reason
+        self._fill_safety(st)
         self.pub_state.publish(st)
         self.last_output_ns = time.monotonic_ns()
 
@@ -319,8 +386,6 @@ class ImpedanceControllerNode(Node):
         # lockstep: inputs are paired by stamp and the plant waits for this answer, so sim time
         # is the sample's stamp (every age 0; no /clock subscription needed)
         now = t_ns if self.lockstep else self._now_ns()
-        if self.estop:
-            return self._publish_safe(t_ns, ControllerState.FAULT_ESTOP, 'estop', None)
         age = sample_age_s(now, t_ns)
         if is_stale(age, self.max_state_age):
             # woke from a stall: answering an old sample helps nobody; the device's law holds
@@ -334,7 +399,14 @@ class ImpedanceControllerNode(Node):
             end = self.buffer.end_ns
             reason = 'no reference received' if end is None else \
                 f'reference ended {(t_ns - end) * 1e-6:.1f} ms before this sample'
+            # a gap degrades (passive for this sample); one longer than the stale limit latches
+            if self._ref_missing_since is None:
+                self._ref_missing_since = now
+            if (now - self._ref_missing_since) * 1e-9 > self._stale_limit_s:
+                self.supervisor.latch(Fault.STALE_REFERENCE, reason, t_ns * 1e-9)
             return self._publish_safe(t_ns, ControllerState.FAULT_STALE_REFERENCE, reason, None)
+        self._ref_missing_since = None
+        self.supervisor.clear_cause(Fault.STALE_REFERENCE)
         if contact is None:
             return self._publish_safe(t_ns, ControllerState.FAULT_STALE_STATE,
                                       'no ground contact received', None)
@@ -347,12 +419,22 @@ class ImpedanceControllerNode(Node):
             return None
         meas = self._measurement(state)
         if meas is None:
+            # a defect, not a stall: latched at once
+            if self.supervisor.latch(Fault.BAD_INPUT, 'joint state not finite / malformed',
+                                     t_ns * 1e-9):
+                self.get_logger().error('joint state not finite / malformed: latched')
             return self._publish_safe(t_ns, ControllerState.FAULT_BAD_INPUT,
                                       'joint state not finite / malformed', None)
+        self.supervisor.clear_cause(Fault.BAD_INPUT)
         ahead = self.buffer.knots_after(t_ns, self.knots_ahead) if self.knots_ahead else None
-        out = self.controller.step(t_ns * 1e-9 if not self.lockstep else self._t_s(t_ns), meas,
-                                   rp, bool(contact.contact), ahead, t_ns)
-        self._publish(t_ns, out, meas)
+        so = self.supervised.step(t_ns * 1e-9 if not self.lockstep else self._t_s(t_ns), meas,
+                                  rp, bool(contact.contact), ahead, t_ns)
+        if so.passive:
+            self._publish_safe(t_ns, int(self.supervisor.fault_code),
+                               self.supervisor.fault_reason, None)
+        else:
+            self._publish(t_ns, so.out, meas)
+        self._note_latches(t_ns)
         # the sample used: every step in lockstep; in real time every REFERENCE_ECHO_NS (the
         # recorded trajectory segments hold every sample; a 1 kHz echo cost the recorder)
         if self.lockstep or t_ns >= self._next_echo_ns:
@@ -398,7 +480,9 @@ class ImpedanceControllerNode(Node):
         st.mechanical_power = float(p.mechanical_w[0])
         st.electrical_power = float(p.total_w[0])
         st.storage_function = float(out.storage_function)
-        st.fault_code = ControllerState.FAULT_NONE
+        st.fault_code = int(self.supervisor.fault_code)
+        st.fault_reason = self.supervisor.fault_reason
+        self._fill_safety(st)
         self.pub_state.publish(st)
         self._remember(t_ns, cmd, st)
         self.last_brake = cmd.brake_engage
@@ -421,9 +505,31 @@ class ImpedanceControllerNode(Node):
         st.brake_engaged = cmd.brake_engage
         st.fault_code = int(code)
         st.fault_reason = reason
+        self._fill_safety(st)
         self.pub_state.publish(st)
         self._remember(t_ns, cmd, st)
         self.get_logger().warning(f'safe state: {reason}', throttle_duration_sec=1.0)
+
+    def _fill_safety(self, st: ControllerState) -> None:
+        sup = self.supervisor
+        st.faults_latched = [int(f) for f in sup.latched]
+        st.reaction = int(sup.reaction)
+        st.tank_energy = float(self.controller.tank.energy_j)
+        st.motor_current = float(sup.current_a)
+        st.motor_thermal_load = float(sup.thermal.load)
+
+    def _note_latches(self, t_ns: int) -> None:
+        """A fault latched in this step: logged once and on /diagnostics at once."""
+        self._diag_stamp_ns = t_ns
+        now = tuple(int(f) for f in self.supervisor.latched)
+        if now != self._latched_seen:
+            new = [f for f in self.supervisor.latched if int(f) not in self._latched_seen]
+            self._latched_seen = now
+            for f in new:
+                self.get_logger().error(f'fault latched: {f.name.lower()}: '
+                                        f'{self.supervisor.latched[f]} (reaction '
+                                        f'{self.supervisor.reaction.name.lower()})')
+            self._publish_diagnostics()
 
     def _remember(self, t_ns: int, cmd: ActuatorCommand, st: ControllerState) -> None:
         self.last_output_ns = time.monotonic_ns()

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from csea_ros.safety.faults import Fault, Reaction
+
 REPO = Path(__file__).resolve().parents[2]
 SRC = REPO / 'msg_defs' / 'csea_msgs'
 PREFIX = Path(sys.prefix)
@@ -102,6 +104,11 @@ EXPECTED_FIELDS = {
         'storage_function': 'double',
         'fault_code': 'uint16',
         'fault_reason': 'string',
+        'faults_latched': 'sequence<uint16>',
+        'reaction': 'uint8',
+        'tank_energy': 'double',
+        'motor_current': 'double',
+        'motor_thermal_load': 'double',
     },
     'GroundContact': {
         'header': 'std_msgs/Header',
@@ -132,15 +139,9 @@ EXPECTED_CONSTANTS = {
         'MODE_ZERO_TORQUE': 3,
         'MODE_FAULT': 4,
     },
-    'ControllerState': {
-        'FAULT_NONE': 0,
-        'FAULT_STALE_STATE': 1,
-        'FAULT_STALE_REFERENCE': 2,
-        'FAULT_BAD_INPUT': 3,
-        'FAULT_ESTOP': 4,
-        'FAULT_LIMIT': 5,
-        'FAULT_OSCILLATION_IN_STANCE': 6,
-    },
+    # the supervisor's codes and reactions, one definition (csea_ros.safety.faults)
+    'ControllerState': {**{f'FAULT_{f.name}': int(f) for f in Fault},
+                        **{f'REACTION_{r.name}': int(r) for r in Reaction}},
     'HighLevelCommand': {
         'MODE_IDLE': 0,
         'MODE_GAIT': 1,
@@ -188,7 +189,7 @@ def _filled(cls, seed=1):
             value = [0.25 * k, -0.5 * k, 1e-3 * k]
         elif ftype == 'double[4]':
             value = [0.5 * k, 1.0, 2.0, 3.0 + k]
-        elif ftype == 'sequence<uint8>':
+        elif ftype in ('sequence<uint8>', 'sequence<uint16>'):
             value = [1, 2, 3, k % 256]
         elif ftype == 'sequence<boolean>':
             value = [True, False, True]
