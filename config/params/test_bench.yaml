@@ -55,6 +55,12 @@ controller:
   velocity_filter_cutoff_rad_per_s: 100.0     # section 6.5
   spring_torque_filter_cutoff_rad_per_s: 100.0
   parameter_error_factor: 1.0
+  # Smooth FSM switches (README, "Safety supervisor"): the gains blend over 50 ms, the law holds
+  # the spring 15 ms (3 t_12 of Eq 5.1) after the brake engages and hands the load over in
+  # 20 ms; a release takes the load on the motor first.  0 = the thesis's abrupt switches.
+  gain_blend_s: 0.05
+  brake_engage_overlap_s: 0.015
+  brake_handover_s: 0.02
   fsm:
     trigger: 'off'                 # Table 7.3 experiments run without FSM and brake
     stance_end_fraction: 0.5       # section 7.5 timing, used when trigger: cycle_time

@@ -11,6 +11,7 @@ from ..safety.faults import Fault
 from .bag import Run, TopicNotFoundError
 
 ERROR_LEVEL = 2  # diagnostic_msgs/DiagnosticStatus.ERROR
+MAX_LATCHED = len(Fault)
 
 
 def recorded_faults(run: Run) -> list[dict[str, Any]]:
@@ -21,21 +22,25 @@ def recorded_faults(run: Run) -> list[dict[str, Any]]:
         t0 = int(run.times('joint_states')[0])
     except (TopicNotFoundError, IndexError):
         t0 = 0
-    try:
-        t_ns, codes = run.series('controller_state', 'fault_code')
-        _, latched_reaction = run.series('controller_state', 'reaction')
-    except (TopicNotFoundError, KeyError, ValueError):
-        t_ns, codes, latched_reaction = np.zeros(0), np.zeros(0), np.zeros(0)
-    # a latched fault (reaction > 0); a passing gap's code (no reaction) is not a fault
+    # the latched set (``faults_latched``); a passing gap's code is not a fault
     seen: set[int] = set()
-    for i in np.flatnonzero((codes > 0) & (latched_reaction > 0)):
-        code = int(codes[i])
-        if code in seen:
-            continue
-        seen.add(code)
-        name = Fault(code).name.lower() if code in Fault._value2member_map_ else str(code)
-        out.append({'source': 'impedance_controller', 'name': name, 'code': code,
-                    't_s': (int(t_ns[i]) - t0) * 1e-9, 'reason': ''})
+    for slot in range(MAX_LATCHED):
+        try:
+            t_ns, codes = run.series('controller_state', f'faults_latched[{slot}]')
+        except (TopicNotFoundError, KeyError, ValueError):
+            break
+        codes = np.nan_to_num(np.asarray(codes, dtype=float), nan=0.0).astype(int)
+        if not np.any(codes):
+            break
+        for i in np.flatnonzero(codes > 0):
+            code = int(codes[i])
+            if code in seen:
+                continue
+            seen.add(code)
+            name = Fault(code).name.lower() if code in Fault._value2member_map_ else str(code)
+            out.append({'source': 'impedance_controller', 'name': name, 'code': code,
+                        't_s': (int(t_ns[i]) - t0) * 1e-9, 'reason': ''})
+    out.sort(key=lambda f: f['t_s'])
     try:
         messages = list(run.messages('/diagnostics'))
     except TopicNotFoundError:

@@ -312,7 +312,11 @@ class ImpedanceController:
         e_a = meas.actuator_angle - ref.actuator[0]
         de_a = velocity - ref.actuator[1]
         e_k = meas.knee_angle - ref.knee[0]
-        if state == FsmState.STANCE and before != FsmState.STANCE and self.brake_allowed \
+        # a lock at heel strike (from swing) asks the guard; the stance a run starts in does
+        # not (the brake already holds there)
+        if state == FsmState.STANCE and before in (FsmState.SWING_FLEXION,
+                                                   FsmState.SWING_EXTENSION) \
+                and self.brake_allowed \
                 and self.lock_guard is not None and not self.lock_guard(t_s, e_a, velocity):
             self.brake_allowed = False  # refused far off: impedance holds this stance
         if state == FsmState.STANCE and self.brake_allowed:

@@ -166,6 +166,7 @@ class ImpedanceControllerNode(Node):
         self.controller = ImpedanceController(self.system)
         self.supervisor = Supervisor(self.system)
         self.supervised = SupervisedController(self.controller, self.supervisor)
+        self.supervisor.check_brake_slip = self.lockstep
         self._stale_limit_s = self.system.safety.stale_input_limit_s
         self._ref_missing_since: int | None = None
         self._last_state_arrival: float | None = None
@@ -263,8 +264,11 @@ class ImpedanceControllerNode(Node):
                   ) -> ResetFault.Response:
         """Clear the latched faults; refused (nothing changes) while a cause persists."""
         response.success, response.message = self.supervisor.reset()
-        log = self.get_logger().info if response.success else self.get_logger().warning
-        log(f'reset_fault ({request.reason or "no reason given"}): {response.message}')
+        text = f'reset_fault ({request.reason or "no reason given"}): {response.message}'
+        if response.success:  # (rclpy: one severity per call site)
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
         self._publish_diagnostics()
         return response
 
@@ -394,6 +398,15 @@ class ImpedanceControllerNode(Node):
                                       f'({self._skipped_stale} so far)',
                                       throttle_duration_sec=1.0)
             return None
+        meas = self._measurement(state)
+        if meas is None:
+            # a defect, not a stall: latched at once
+            if self.supervisor.latch(Fault.BAD_INPUT, 'joint state not finite / malformed',
+                                     t_ns * 1e-9):
+                self.get_logger().error('joint state not finite / malformed: latched')
+            return self._publish_safe(t_ns, ControllerState.FAULT_BAD_INPUT,
+                                      'joint state not finite / malformed', None)
+        self.supervisor.clear_cause(Fault.BAD_INPUT)
         rp = self.buffer.sample(t_ns)
         if rp is None:
             end = self.buffer.end_ns
@@ -417,15 +430,6 @@ class ImpedanceControllerNode(Node):
             # heartbeat)
             self._skipped_stale += 1
             return None
-        meas = self._measurement(state)
-        if meas is None:
-            # a defect, not a stall: latched at once
-            if self.supervisor.latch(Fault.BAD_INPUT, 'joint state not finite / malformed',
-                                     t_ns * 1e-9):
-                self.get_logger().error('joint state not finite / malformed: latched')
-            return self._publish_safe(t_ns, ControllerState.FAULT_BAD_INPUT,
-                                      'joint state not finite / malformed', None)
-        self.supervisor.clear_cause(Fault.BAD_INPUT)
         ahead = self.buffer.knots_after(t_ns, self.knots_ahead) if self.knots_ahead else None
         so = self.supervised.step(t_ns * 1e-9 if not self.lockstep else self._t_s(t_ns), meas,
                                   rp, bool(contact.contact), ahead, t_ns)

@@ -10,6 +10,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from ..model.control import RESYNC_GAP_S
 from ..model.params import SystemParams
 from .faults import REACTION, Fault, Reaction, most_severe, reaction_of
 from .oscillation import StanceOscillationDetector
@@ -56,6 +57,10 @@ class Supervisor:
             sp.oscillation_amplitude_nm, int(sp.oscillation_half_cycles),
             sp.oscillation_window_s, sp.oscillation_mean_cutoff_hz, period,
             sp.oscillation_filter_hz)
+        # the brake's lock position is checked only where the brake's state is the device's
+        # (in process and lockstep: the law at age 0); a real-time controller only knows what
+        # it commanded, and the device may hold a lock back (its guard) or drop it (a stall)
+        self.check_brake_slip = True
         self.latched: dict[Fault, str] = {}
         self.first_latched_s: dict[Fault, float] = {}
         self._present: dict[Fault, str] = {}  # causes seen in the last check
@@ -66,6 +71,7 @@ class Supervisor:
         self._tracking_since: float | None = None
         self.knee_velocity = 0.0
         self.current_a = 0.0
+        self._last_t: float | None = None
 
     # -- the reaction -------------------------------------------------------------------------
     @property
@@ -118,6 +124,13 @@ class Supervisor:
         """Every limit on one period's signals; new violations latch.  Returns the reaction."""
         sp = self.params
         t = x.t_s
+        if self._last_t is not None and t - self._last_t > RESYNC_GAP_S:
+            # the controller stalled: what was timed across the gap starts again (the brake's
+            # lock position, the tracking timer, the knee-velocity window, the debounces)
+            self._holding_since = self._lock_angle = self._tracking_since = None
+            self._since.clear()
+            self._knee.clear()
+        self._last_t = t
         values = (x.knee_angle, x.actuator_angle, x.actuator_velocity, x.spring_torque,
                   x.torque_command, x.actuator_error)
         present: dict[Fault, str] = {f: r for f, r in self._present.items()
@@ -172,7 +185,7 @@ class Supervisor:
                 self._holding_since, self._lock_angle = t, None
             if self._lock_angle is None and t - self._holding_since >= sp.brake_settle_s:
                 self._lock_angle = x.actuator_angle
-            if self._lock_angle is not None and \
+            if self.check_brake_slip and self._lock_angle is not None and \
                     abs(x.actuator_angle - self._lock_angle) > sp.brake_slip_rad:
                 present[Fault.BRAKE_SLIP] = (
                     f'actuator moved {math.degrees(x.actuator_angle - self._lock_angle):.2f} '

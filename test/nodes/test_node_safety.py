@@ -197,3 +197,84 @@ def test_sim_plant_gives_up_once_when_the_graph_never_comes() -> None:
     out = r.stdout + r.stderr
     assert out.count('graph not ready after start_timeout_s') == 1, out
     assert 'graph ready: starting' not in out
+
+
+@pytest.fixture()
+def supervised_controller() -> Iterator[tuple[_Client, subprocess.Popen]]:
+    """The real-time controller without a reference for the whole test: the stale-input latch
+    (2 s by default) pushed out of the way."""
+    dom = domain_id()
+    proc = start_node(CTRL, dom, '--params-file', CTRL_PARAMS, '-p', 'lockstep:=false',
+                      '-p', 'params.safety.stale_input_limit_s:=60.0')
+    client = _Client(dom)
+    try:
+        yield client, proc
+    finally:
+        client.close()
+        rc, _out, err = stop(proc)
+        assert rc == 0, err
+
+
+@pytest.mark.fault
+def test_estop_latches_and_the_reset_service_refuses_while_it_persists(
+        supervised_controller) -> None:
+    """Over DDS: estop -> latched (passive commands, ``faults_latched``, /diagnostics ERROR);
+    ~/reset_fault refused while estop is true, accepted after; a non-finite joint state latches
+    BAD_INPUT at once."""
+    from csea_msgs.srv import ResetFault
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Bool
+    client, proc = supervised_controller
+    node = client.node
+    pub_estop = node.create_publisher(Bool, 'estop', 10)
+    reset = node.create_client(ResetFault, '/impedance_controller/reset_fault')
+    diags: list[DiagnosticArray] = []
+    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 50)
+
+    def feed(n: int, knee: float = 0.1) -> None:
+        for _ in range(n):
+            now = node.get_clock().now().to_msg()
+            js = JointState(name=['knee', 'actuator'], position=[knee, 0.2],
+                            velocity=[0.0, 0.0], effort=[0.0, 0.0])
+            js.header.stamp = now
+            gc = GroundContact(contact=False)
+            gc.header.stamp = now
+            client.pub_gc.publish(gc)
+            client.pub_js.publish(js)
+            client.spin(0.01)
+
+    def call_reset() -> tuple[bool, str]:
+        res = client.call(reset, ResetFault.Request(reason='test'))
+        return res.success, res.message
+
+    client.spin(1.0)  # discovery
+    assert call_reset() == (True, 'no fault latched')
+    pub_estop.publish(Bool(data=True))
+    client.spin(0.3)
+    client.states.clear()
+    feed(20)
+    client.spin(0.3)
+    assert client.states and all(ControllerState.FAULT_ESTOP in s.faults_latched
+                                 and s.reaction == ControllerState.REACTION_PASSIVE
+                                 for s in client.states)
+    assert any(st.level == b'\x02' and 'estop' in st.message
+               for d in diags for st in d.status if 'safety supervisor' in st.name)
+    ok, message = call_reset()
+    assert not ok and 'estop' in message
+    pub_estop.publish(Bool(data=False))
+    client.spin(0.3)
+    ok, message = call_reset()
+    assert ok and 'estop' in message
+    client.states.clear()
+    feed(5)
+    client.spin(0.3)
+    assert client.states and not client.states[-1].faults_latched
+    feed(1, knee=float('nan'))
+    client.spin(0.3)
+    assert any(s.fault_code == ControllerState.FAULT_BAD_INPUT
+               and ControllerState.FAULT_BAD_INPUT in s.faults_latched for s in client.states)
+    feed(5)  # finite again: still latched until a reset
+    client.spin(0.3)
+    assert ControllerState.FAULT_BAD_INPUT in client.states[-1].faults_latched
+    assert call_reset()[0]
+    assert proc.poll() is None

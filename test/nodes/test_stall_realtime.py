@@ -37,7 +37,7 @@ from csea_ros.model.scenario import load_scenario
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.fault]
 
 
-def _run(tmp_path: Path, cycles: int, *pauses: str) -> dict:
+def _run(tmp_path: Path, cycles: int, *pauses: str, exit_code: int | None = None) -> dict:
     out = tmp_path / 'run'
     cmd = [sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'thesis_sim', '--mode',
            'realtime', '--set', f'cycles={cycles}', '--out', str(out), '--no-plot',
@@ -45,6 +45,8 @@ def _run(tmp_path: Path, cycles: int, *pauses: str) -> dict:
     r = subprocess.run(cmd, env=node_env(domain_id()), capture_output=True, text=True,
                        timeout=200, cwd=REPO)
     print(r.stdout[-2500:], r.stderr[-2500:])
+    if exit_code is not None:
+        assert r.returncode == exit_code, r.returncode
     summary = json.loads((out / 'summary.json').read_text())
     assert len(summary['graph']['pauses']) == sum(int(p.split(':')[2]) for p in pauses)
     return summary
@@ -92,3 +94,20 @@ def test_a_stall_past_the_horizon_falls_back_passively_and_recovers(tmp_path: Pa
     assert rt['brake_engage_actuator_error_max_deg'] < 2.0
     for p in rt['pauses']:
         assert p['recovery_s'] is not None and p['recovery_s'] <= 1.3, p
+
+
+@pytest.mark.flaky(reruns=2)  # a VM freeze of the whole machine: see requirements
+def test_a_reference_stall_past_the_stale_limit_latches_and_the_run_says_so(
+        tmp_path: Path) -> None:
+    """A stall that outlasts the trajectory (1 s) degrades passively; one past the supervisor's
+    stale limit (2 s) latches STALE_REFERENCE: the rest of the run stays passive, the summary
+    says stable: false and names the fault, csea-run exits 1, and the recording before it is
+    complete."""
+    s = _run(tmp_path, 6, 'reference:2.6:1:3.0:1.0', exit_code=1)
+    assert s['stable'] is False
+    names = [f['name'] for f in s['faults']]
+    assert 'stale_reference' in names, s['faults']
+    first = next(f for f in s['faults'] if f['name'] == 'stale_reference')
+    # the pause starts 2 s after the loop; the segments reach 1 s, the limit 2 s past the gap
+    assert 2.0 + 1.0 + 2.0 - 0.5 <= first['t_s'] <= 2.0 + 2.6 + 1.0, first
+    assert s['graph']['complete']
