@@ -206,6 +206,7 @@ def test_closed_loop_commands_to_can_to_plant_to_joint_states(bridge) -> None:
     assert float(values['bus_load_estimate']) > 0.0
 
 
+@pytest.mark.fault
 def test_watchdog_safe_state_then_reset(bridge) -> None:
     proc, probe = bridge
     _running(probe, torque=2.0)
@@ -230,6 +231,7 @@ def test_watchdog_safe_state_then_reset(bridge) -> None:
              'torque applied again after the reset')
 
 
+@pytest.mark.fault
 @pytest.mark.parametrize('inject, expect', [
     ('overcurrent', 'over-current'),
     ('heartbeat_loss', 'heartbeat'),
@@ -261,6 +263,7 @@ def test_injected_fault_safe_state_refused_then_accepted(bridge, inject: str,
              'torque applied again')
 
 
+@pytest.mark.fault
 def test_estop_latches_and_reset_needs_estop_false(bridge) -> None:
     proc, probe = bridge
     _running(probe, torque=1.0)
@@ -274,6 +277,7 @@ def test_estop_latches_and_reset_needs_estop_false(bridge) -> None:
     assert probe.call(probe.reset, 'estop off').success
 
 
+@pytest.mark.fault
 def test_sigint_disables_the_drive_in_order(bridge) -> None:
     proc, probe = bridge
     probe.sending = False
@@ -297,6 +301,7 @@ def _freeze(proc: subprocess.Popen, probe: Probe, before_s: float, freeze_s: flo
     probe.sending = True
 
 
+@pytest.mark.fault
 def test_a_freeze_of_the_bridge_itself_does_not_trip_the_command_watchdog() -> None:
     """On waking from a freeze of its own process the bridge must not blame the controller
     (this VM freezes processes for up to 300 ms; CI once latched a 302 ms "silence" this way).
@@ -369,6 +374,7 @@ def test_invalid_parameters_exit_with_a_clear_error(override: dict[str, str],
     assert 'bring-up' not in (r.stdout + r.stderr) and 'hardware bridge at' not in r.stderr
 
 
+@pytest.mark.fault
 def test_missing_can_device_exits_1_without_enabling() -> None:
     args = dict(BRIDGE_ARGS, **{'simulated_devices': 'false', 'can.interface': 'socketcan',
                                 'can.channel': 'nosuchcan0', 'serial.port': '/dev/nonexistent'})

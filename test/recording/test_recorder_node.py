@@ -238,6 +238,7 @@ def _wait_for_messages(path: Path, timeout: float) -> None:
     raise AssertionError(f'{path} did not grow within {timeout} s')
 
 
+@pytest.mark.fault
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_process_stopped_by_signal_writes_a_valid_file(procs: _Procs, tmp_path: Path,
                                                        sig: signal.Signals) -> None:
@@ -273,6 +274,7 @@ def test_process_stopped_by_signal_writes_a_valid_file(procs: _Procs, tmp_path: 
         '/joint_states': 'sensor_msgs/msg/JointState', '/estop': 'std_msgs/msg/Bool'}
 
 
+@pytest.mark.fault
 def test_process_killed_by_sigkill_is_readable_up_to_last_chunk(procs: _Procs,
                                                                 tmp_path: Path) -> None:
     env = _env(_domain_id())
