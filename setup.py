@@ -24,12 +24,12 @@ EXECUTABLES = {
     'impedance_controller': 'csea_ros.nodes.impedance_controller_node:main',
     'sim_plant': 'csea_ros.nodes.sim_plant_node:main',
     'hardware_bridge': 'csea_ros.nodes.hardware_bridge_node:main',
-    'recorder': 'csea_ros.recording.recorder_node:main',
+    'recorder': 'csea_ros.nodes.recorder_node:main',
     'run': 'csea_ros.cli.run:main',
     'csea-run': 'csea_ros.cli.run:main',
-    'analyze': 'csea_ros.analysis.cli:main',
-    'csea-analyze': 'csea_ros.analysis.cli:main',
-    'replay': 'csea_ros.analysis.replay_node:main',
+    'analyze': 'csea_ros.cli.analyze:main',
+    'csea-analyze': 'csea_ros.cli.analyze:main',
+    'replay': 'csea_ros.nodes.replay_node:main',
     'csea-design': 'csea_ros.cli.design:main',
 }
 

@@ -8,6 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model.electrical import power_series
+from ..model.simulation import RunLog
+
 
 def _shade_brake(ax, t: np.ndarray, brake: np.ndarray) -> None:
     on = brake > 0.5
@@ -63,3 +66,12 @@ def plot_run(cols: Mapping[str, np.ndarray], power_w: np.ndarray, path: str | Pa
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_log(log: RunLog, path: str | Path) -> Path:
+    """The Figure 6.5 layout of a run log (in-process or recorded), electrical power from the
+    model (Eq 4.13-4.19); returns the path."""
+    c = log.columns
+    power = power_series(log.scenario.params, c['torque_command'], c['actuator_velocity'],
+                         c['brake_engage'] > 0.5)
+    return plot_run(c, power.total_w, path, title=log.scenario.name)

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..model.electrical import power_series
 from ..model.params import ParameterError
-from ..model.scenario import Scenario, _build, load_scenario
+from ..model.scenario import Scenario, apply_set, load_scenario, scenario_from_document
 from ..model.simulation import RunLog, summarise
 from .bag import (
     EmptyRunError,
@@ -95,9 +95,9 @@ def scenario_of(run: Run, name: str | None = None,
         if not isinstance(doc, dict):
             raise AnalysisError(f'{run.path}: metadata "document" is not a mapping')
         for key, value in sets or []:
-            from ..model.scenario import _apply_set
-            _apply_set(doc, key, value)
-        return _build(doc, Path(str(doc.get('name', run.metadata.get('scenario', 'run')))))
+            apply_set(doc, key, value)
+        name = str(doc.get('name', run.metadata.get('scenario', 'run')))
+        return scenario_from_document(doc, Path(name))
     except (ParameterError, ValueError) as exc:
         raise AnalysisError(f'{run.path}: scenario: {exc}') from None
 
@@ -478,3 +478,38 @@ def leaf_fields(run: Run, topic: str) -> list[str]:
         out.append(prefix)
     walk(first[1], '')
     return out
+
+
+def format_value(v: float | None, digits: int = 3) -> str:
+    """A figure with ``digits`` decimals, ``-`` where it is missing (None)."""
+    return '-' if v is None else f'{v:.{digits}f}'
+
+
+def format_summary(s: dict) -> str:
+    """The run summary (the csea-sim JSON keys) as the few lines the commands print."""
+    fv = format_value
+    e = s['energy_per_cycle_j']
+    k = s['knee_error_max_deg']
+    a = s['actuator_error_max_deg']
+    f = s['fsm_time_fraction']
+    lines = [
+        f"scenario {s['scenario']}  seed {s['seed']}  {s['duration_s']:.2f} s simulated  "
+        f"{s['cycles']} cycles analysed  stable: {'yes' if s['stable'] else 'NO'}",
+        '                       stance    swing      all',
+        f"  knee error max deg   {fv(k['stance']):>7}  {fv(k['swing']):>7}  "
+        f"{fv(k['all']):>7}",
+        f"  actuator error deg   {fv(a['stance']):>7}  {fv(a['swing']):>7}  "
+        f"{fv(a['all']):>7}",
+        f"  energy per cycle J: electrical {fv(e['electrical'], 2)}, with recuperation "
+        f"{fv(e['electrical_with_recuperation'], 2)}, brake {fv(e['brake'], 2)}, "
+        f"motor {fv(e['motor'], 2)}",
+        f"  peak motor torque {s['peak_motor_torque_nm']:.2f} N m, peak electrical power "
+        f"{s['peak_electrical_power_w']:.1f} W",
+        '  time in FSM state: ' + ', '.join(f'{n}: {100 * v:.1f} %' for n, v in f.items()),
+    ]
+    for run in s.get('sweep', {}).get('runs', []):
+        lines.append(f"    {s['sweep']['key']} = {run['value']:g}: actuator error "
+                     f"{fv(run['actuator_error_max_deg']['all'])} deg, knee error "
+                     f"{fv(run['knee_error_max_deg']['all'])} deg, energy per cycle "
+                     f"{fv(run['energy_per_cycle_j']['electrical'], 2)} J")
+    return '\n'.join(lines)

@@ -6,8 +6,9 @@ Windows follow the chunks of the file: window w owns the rows whose stamp lies i
 [start_w, start_w + window_s) and is built from every chunk that overlaps
 [start_w - overlap_s, start_w + window_s + overlap_s), so a row whose messages straddle a chunk
 boundary is complete in its own window and the reference of the step before is there too.  The
-mapping topics -> columns is :func:`csea_ros.cli.run.run_columns`, applied to each window, with a
-worker process when ``workers`` > 0 (reading and column building then overlap on two cores).
+mapping topics -> columns is :func:`csea_ros.analysis.columns.run_columns`, applied to each
+window, with a worker process when ``workers`` > 0 (reading and column building then overlap on
+two cores).
 
 Only lockstep recordings (stamps on the simulated clock, ``recorder.log_time`` = ros_time) are
 windowed; a real-time recording is analysed whole (its rows are timed relative to the start).
@@ -28,6 +29,7 @@ from rosbags.typesys.msg import get_types_from_msg
 
 from . import bag
 from .bag import Run, RunTruncatedWarning
+from .columns import run_columns
 
 __all__ = ['NotLockstepError', 'parallel_columns', 'stream_columns', 'stream_windows']
 
@@ -146,7 +148,6 @@ class NotLockstepError(ValueError):
 
 def _columns_job(run: Run, scenario: Any, start_ns: int, stop_ns: int
                  ) -> dict[str, np.ndarray] | None:
-    from ..cli.run import run_columns
     try:
         cols = run_columns(run, scenario)
     except (bag.TopicNotFoundError, ValueError, KeyError, IndexError):

@@ -412,7 +412,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             for name in NODES[1:]:
                 children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
                                             out_dir, env, nice=nice(name)))
-            recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
+            recorder = start_child('recorder', 'csea_ros.nodes.recorder_node',
                                    params_file, out_dir, env, nice=nice('recorder'))
             children.append(recorder)
             wait_log(recorder, 'recording', t0 + 30.0, children)
@@ -433,7 +433,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             # topics whose type it has to discover; the plant does not start before the
             # recorder has subscribed.
             wait_log(plant, 'steps of', t0 + 30.0, children)
-            recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
+            recorder = start_child('recorder', 'csea_ros.nodes.recorder_node',
                                    params_file, out_dir, env, nice=nice('recorder'))
             children.append(recorder)
         deadline = t0 + timeout_s
@@ -579,7 +579,8 @@ def main(argv: list[str] | None = None) -> int:
         if rt['knee_error_max_deg'] is None or rt['knee_error_max_deg'] >= limit or \
                 rt['actuator_error_max_deg'] >= limit:
             summary['stable'] = False
-    from .sim import format_summary, write_plot
+    from ..analysis.plots import plot_log
+    from ..analysis.report import format_summary
     print(format_summary(summary))
     if 'plant_time' in summary:
         rt = summary['plant_time']
@@ -597,7 +598,7 @@ def main(argv: list[str] | None = None) -> int:
         p.write_text(json.dumps(summary, indent=2, default=str) + '\n', encoding='utf-8')
         print(f'  summary: {p}')
     if not args.no_plot:
-        print(f'  plot: {write_plot(log, out / "plot.png")}')
+        print(f'  plot: {plot_log(log, out / "plot.png")}')
     print(f'  mcap: {result["mcap"]}')
     print(f'  run directory: {out}')
     return EXIT_STABLE if summary['stable'] else EXIT_UNSTABLE

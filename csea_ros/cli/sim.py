@@ -22,42 +22,11 @@ import sys
 import time
 from pathlib import Path
 
-from ..model.electrical import power_series
+from ..analysis.plots import plot_log
+from ..analysis.report import format_summary, format_value
 from ..model.scenario import Scenario, load_scenario
 from ..model.simulation import LOG_COLUMNS, RunLog, combine_sweep, simulate, summarise
 from .scenario_args import add_scenario_arguments, scenario_from_args
-
-
-def _fmt(v: float | None, digits: int = 3) -> str:
-    return '-' if v is None else f'{v:.{digits}f}'
-
-
-def format_summary(s: dict) -> str:
-    e = s['energy_per_cycle_j']
-    k = s['knee_error_max_deg']
-    a = s['actuator_error_max_deg']
-    f = s['fsm_time_fraction']
-    lines = [
-        f"scenario {s['scenario']}  seed {s['seed']}  {s['duration_s']:.2f} s simulated  "
-        f"{s['cycles']} cycles analysed  stable: {'yes' if s['stable'] else 'NO'}",
-        '                       stance    swing      all',
-        f"  knee error max deg   {_fmt(k['stance']):>7}  {_fmt(k['swing']):>7}  "
-        f"{_fmt(k['all']):>7}",
-        f"  actuator error deg   {_fmt(a['stance']):>7}  {_fmt(a['swing']):>7}  "
-        f"{_fmt(a['all']):>7}",
-        f"  energy per cycle J: electrical {_fmt(e['electrical'], 2)}, with recuperation "
-        f"{_fmt(e['electrical_with_recuperation'], 2)}, brake {_fmt(e['brake'], 2)}, "
-        f"motor {_fmt(e['motor'], 2)}",
-        f"  peak motor torque {s['peak_motor_torque_nm']:.2f} N m, peak electrical power "
-        f"{s['peak_electrical_power_w']:.1f} W",
-        '  time in FSM state: ' + ', '.join(f'{n}: {100 * v:.1f} %' for n, v in f.items()),
-    ]
-    for run in s.get('sweep', {}).get('runs', []):
-        lines.append(f"    {s['sweep']['key']} = {run['value']:g}: actuator error "
-                     f"{_fmt(run['actuator_error_max_deg']['all'])} deg, knee error "
-                     f"{_fmt(run['knee_error_max_deg']['all'])} deg, energy per cycle "
-                     f"{_fmt(run['energy_per_cycle_j']['electrical'], 2)} J")
-    return '\n'.join(lines)
 
 
 def write_csv(log: RunLog, path: Path) -> None:
@@ -68,14 +37,6 @@ def write_csv(log: RunLog, path: Path) -> None:
         cols = [log.columns[c] for c in LOG_COLUMNS]
         for i in range(len(log)):
             w.writerow([f'{c[i]:.9g}' for c in cols])
-
-
-def write_plot(log: RunLog, path: Path) -> Path:
-    from ..analysis.plots import plot_run
-    c = log.columns
-    power = power_series(log.scenario.params, c['torque_command'], c['actuator_velocity'],
-                         c['brake_engage'] > 0.5)
-    return plot_run(c, power.total_w, path, title=log.scenario.name)
 
 
 def run(scenario: Scenario, sweep: bool, quiet: bool = True) -> tuple[dict, RunLog]:
@@ -94,7 +55,7 @@ def run(scenario: Scenario, sweep: bool, quiet: bool = True) -> tuple[dict, RunL
                 summaries.append(summarise(log))
                 logs.append(log)
                 err = summaries[-1]['actuator_error_max_deg']['all']
-                progress.done(f'{value:g}: actuator error {_fmt(err)} deg, '
+                progress.done(f'{value:g}: actuator error {format_value(err)} deg, '
                               f'{"stable" if summaries[-1]["stable"] else "NOT stable"}')
         finally:
             progress.close()
@@ -107,10 +68,10 @@ def _with_document_sets(base: Scenario, fresh: Scenario, value: float) -> Scenar
     """Re-apply the caller's --set values on top of the sweep value (the base document)."""
     import copy
 
-    from ..model.scenario import _apply_set, _build
+    from ..model.scenario import apply_set, scenario_from_document
     doc = copy.deepcopy(base.document)
-    _apply_set(doc, base.sweep_key, value)
-    return _build(doc, Path(base.name))
+    apply_set(doc, base.sweep_key, value)
+    return scenario_from_document(doc, Path(base.name))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -145,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         json_path.write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
         print(f'  summary: {json_path}')
     if plot_path is not None:
-        print(f'  plot: {write_plot(log, plot_path)}')
+        print(f'  plot: {plot_log(log, plot_path)}')
     if args.csv is not None:
         write_csv(log, args.csv)
         print(f'  csv: {args.csv}')

@@ -258,7 +258,9 @@ def parse_set(items: list[str]) -> list[tuple[str, Any]]:
     return out
 
 
-def _apply_set(doc: dict, key: str, value: Any) -> None:
+def apply_set(doc: dict, key: str, value: Any) -> None:
+    """Set the dotted ``key`` (``reference.cycle_period_s``) of a scenario document to ``value``
+    in place, creating missing sections; a key through a non-section is a ParameterError."""
     parts = key.split('.')
     node = doc
     for i, part in enumerate(parts[:-1]):
@@ -292,16 +294,18 @@ def load_scenario(name_or_path: str, sets: list[tuple[str, Any]] | None = None,
     merged = {k: v for k, v in doc.items() if k not in ('params', 'overrides')}
     merged['params'] = _deep_merge(base or {}, doc.get('overrides') or {})
     for key, value in sets or []:
-        _apply_set(merged, key, value)
+        apply_set(merged, key, value)
     if seed is not None:
         merged['seed'] = seed
     try:
-        return _build(merged, path)
+        return scenario_from_document(merged, path)
     except ParameterError as exc:
         raise ParameterError(f'scenario {doc.get("name", path.stem)}: {exc}') from None
 
 
-def _build(doc: dict, path: Path) -> Scenario:
+def scenario_from_document(doc: dict, path: Path) -> Scenario:
+    """Validate a merged scenario document (the scenario keys plus ``params`` as a mapping) and
+    build the Scenario; ``path`` names it in messages.  Raises ParameterError naming the key."""
     unknown = sorted(set(doc) - _SCENARIO_KEYS)
     if unknown:
         raise ParameterError(f'unknown key(s) {", ".join(unknown)}')

@@ -39,7 +39,7 @@ from rcl_interfaces.msg import (
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..model.params import ParameterError, SystemParams
-from ..model.scenario import DisturbanceSpec, ReferenceSpec, Scenario, _build
+from ..model.scenario import DisturbanceSpec, ReferenceSpec, Scenario, scenario_from_document
 from .scheduling import (  # noqa: F401  (re-exported for the nodes)
     REALTIME_PRIORITY_MAX,
     apply_realtime_priority,
@@ -310,7 +310,7 @@ def scenario_document(values: Mapping[str, Any], specs: list[ParamSpec]) -> dict
 def scenario_from_values(values: Mapping[str, Any], specs: list[ParamSpec]) -> Scenario:
     """Validate (once, by the model) and build the scenario the node runs."""
     doc = scenario_document(values, specs)
-    return _build(doc, Path(str(doc.get('name', 'node'))))
+    return scenario_from_document(doc, Path(str(doc.get('name', 'node'))))
 
 
 def scenario_to_values(scenario: Scenario) -> dict[str, Any]:

@@ -21,7 +21,7 @@ def run_cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
     env['PYTHONPATH'] = os.pathsep.join([str(ROOT)] + [p for p in env.get('PYTHONPATH', '')
                                                         .split(os.pathsep) if p])
     env.setdefault('MPLBACKEND', 'Agg')
-    return subprocess.run([sys.executable, '-m', 'csea_ros.analysis.cli', *args], cwd=ROOT,
+    return subprocess.run([sys.executable, '-m', 'csea_ros.cli.analyze', *args], cwd=ROOT,
                           env=env, capture_output=True, text=True, timeout=timeout)
 
 

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from csea_ros.analysis import cli, report
+from csea_ros.analysis import report
 from csea_ros.analysis.bag import read_run
 from csea_ros.analysis.synthetic import write_run_mcap
+from csea_ros.cli import analyze as cli
 from csea_ros.model.scenario import load_scenario
 from csea_ros.model.simulation import simulate, summarise
 from csea_ros.recording.mcap_recorder import McapRecorder

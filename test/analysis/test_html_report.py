@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from csea_ros.analysis import cli, html_report
+from csea_ros.analysis import html_report
+from csea_ros.cli import analyze as cli
 
 FIGURES = 6  # figure_6_5, cycles, torque_angle, fsm, gait_cycle, torque_angle_cycles
 # Offline and without a profile of the user's (see the Makefile: make test installs chromium).

@@ -62,7 +62,7 @@ class Listener:
     def __init__(self, domain: int, topics: dict[str, str]) -> None:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from csea_ros.analysis.replay_node import message_class
+        from csea_ros.nodes.replay_node import message_class
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain)
@@ -122,7 +122,7 @@ def test_replay_into_a_subscriber_keeps_count_order_bytes_and_timing(sine_mcap,
     lst = listener_factory(domain, {'joint_states': 'sensor_msgs/msg/JointState',
                                     'reference': 'csea_msgs/msg/KneeReference'})
     rate = 1.0
-    proc = _start('csea_ros.analysis.replay_node', domain, '-p', f'path:={sine_mcap}',
+    proc = _start('csea_ros.nodes.replay_node', domain, '-p', f'path:={sine_mcap}',
                   '-p', f'rate:={rate}', '-p', 'topics:=[joint_states]',
                   '-p', 'wait_for_subscribers_s:=20.0')
     try:
@@ -166,7 +166,7 @@ def test_start_offset_loop_and_sigterm(sine_mcap, listener_factory) -> None:
     n = run.message_count('joint_states')
     domain = _domain()
     lst = listener_factory(domain, {'joint_states': 'sensor_msgs/msg/JointState'})
-    proc = _start('csea_ros.analysis.replay_node', domain, '-p', f'path:={sine_mcap}',
+    proc = _start('csea_ros.nodes.replay_node', domain, '-p', f'path:={sine_mcap}',
                   '-p', 'rate:=20.0', '-p', 'loop:=true', '-p', 'start_offset_s:=4.0',
                   '-p', 'topics:=[/joint_states]', '-p', 'wait_for_subscribers_s:=20.0')
     try:
@@ -197,7 +197,7 @@ def test_bad_input_exits_2_with_a_reason(tmp_path) -> None:
     domain = _domain()
     for args in (['-p', f'path:={tmp_path / "none.mcap"}'], ['-p', f'path:={junk}'], [],
                  ['-p', f'path:={junk}', '-p', 'rate:=-1.0']):
-        proc = _start('csea_ros.analysis.replay_node', domain, *args)
+        proc = _start('csea_ros.nodes.replay_node', domain, *args)
         try:
             _out, err = proc.communicate(timeout=30)
         finally:
@@ -224,7 +224,7 @@ def test_gait_phase_node_on_replayed_data_reproduces_the_recorded_phase(gait_fsm
     replay = None
     try:
         assert lst.spin_until(lambda: lst.publishers('gait_phase') >= 1, 30.0), 'no gait_phase'
-        replay = _start('csea_ros.analysis.replay_node', domain, '-p', f'path:={gait_fsm_mcap}',
+        replay = _start('csea_ros.nodes.replay_node', domain, '-p', f'path:={gait_fsm_mcap}',
                         '-p', 'rate:=1.0', '-p', 'topics:=[joint_states, ground_contact]',
                         '-p', 'wait_for_subscribers_s:=20.0')
         ok = lst.spin_until(lambda: len(lst.got['gait_phase']) >= n, 90.0)

@@ -42,7 +42,7 @@ def _run_node(module: str, *ros_args: str, timeout: float = 20.0) -> subprocess.
                                     'csea_ros.nodes.sim_plant_node',
                                     'csea_ros.nodes.reference_node',
                                     'csea_ros.nodes.gait_phase_node',
-                                    'csea_ros.recording.recorder_node'])
+                                    'csea_ros.nodes.recorder_node'])
 def test_missing_params_file(module: str) -> None:
     r = _run_node(module, '--params-file', '/nonexistent/params.yaml')
     assert r.returncode == 2

@@ -1,4 +1,4 @@
-"""csea-analyze: analyse recorded MCAP runs without ROS (``ros2 run csea_ros analyze``).
+"""csea-analyze: analyse recorded MCAP runs without ROS (``ros2 run csea_ros csea-analyze``).
 
     csea-analyze summary RUN.mcap [--json PATH] [--plot PATH] [--cycles reference|gait_phase]
     csea-analyze compare A.mcap B.mcap ... [--json PATH] [--csv PATH]
@@ -50,11 +50,9 @@ from typing import Any
 
 import numpy as np
 
-from ..model.params import ParameterError
-from ..model.scenario import parse_set
-from . import report
-from .bag import FieldPathError, TopicNotFoundError
-from .report import (
+from ..analysis import report
+from ..analysis.bag import FieldPathError, TopicNotFoundError
+from ..analysis.report import (
     EXIT_INPUT,
     EXIT_INTERNAL,
     EXIT_OK,
@@ -63,6 +61,8 @@ from .report import (
     AnalysisError,
     LoadedRun,
 )
+from ..model.params import ParameterError
+from ..model.scenario import parse_set
 
 PROG = 'csea-analyze'
 
@@ -101,7 +101,7 @@ def _summarise(path: Path, args: argparse.Namespace) -> tuple[LoadedRun, Any, di
 def _reading_progress(path: Path) -> Any:
     """Progress of reading a large file in parts (stderr: a bar on a terminal, a line per part
     otherwise)."""
-    from .progress import StepProgress
+    from ..analysis.progress import StepProgress
     shown: list[StepProgress] = []
 
     def on_part(done: int, total: int) -> None:
@@ -129,9 +129,8 @@ def _status(summary: dict, loaded: LoadedRun) -> int:
 
 # -- subcommands ----------------------------------------------------------------------------------
 def cmd_summary(args: argparse.Namespace) -> int:
-    from ..cli.sim import format_summary
     loaded, _scenario_, summary, log = _summarise(args.run, args)
-    print(format_summary(summary))
+    print(report.format_summary(summary))
     if summary['cycles'] == 0:
         _err('warning: no complete cycle in the run: the figures are over the whole run and '
              'energy_per_cycle_j is null')
@@ -139,13 +138,13 @@ def cmd_summary(args: argparse.Namespace) -> int:
         _write_json(args.json, summary)
         print(f'  summary: {args.json}')
     if args.plot is not None:
-        from ..cli.sim import write_plot
-        print(f'  plot: {write_plot(log, args.plot)}')
+        from ..analysis.plots import plot_log
+        print(f'  plot: {plot_log(log, args.plot)}')
     return _status(summary, loaded)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from . import html_report
+    from ..analysis import html_report
     rows: list[dict[str, Any]] = []
     pages: list[html_report.RunPage] = []
     worst = EXIT_OK
@@ -193,7 +192,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from . import html_report
+    from ..analysis import html_report
     loaded, scenario, summary, log = _summarise(args.run, args)
     label = report.run_labels([args.run])[0]
     page = html_report.RunPage(label, loaded, scenario, summary, log)
@@ -236,7 +235,7 @@ def _cell(v: Any) -> Any:
 
 
 def _experiment(loaded: LoadedRun, scenario: Any, forced: str | None) -> str:
-    from .identification import EXPERIMENTS
+    from ..analysis.identification import EXPERIMENTS
     if forced:
         return forced
     name = scenario.name
@@ -249,7 +248,7 @@ def _experiment(loaded: LoadedRun, scenario: Any, forced: str | None) -> str:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from . import identification as idn
+    from ..analysis import identification as idn
     if args.experiment and len(args.runs) > 1:
         raise AnalysisError('--experiment applies to one run; give one run per call')
     jobs = []

@@ -2,7 +2,7 @@
 
 In-process: publisher node + RecorderNode in one executor; the file is read back by rosbags and
 by mcap_ros2 (independent of csea_ros.analysis) and compared message by message.
-As a process: ``python -m csea_ros.recording.recorder_node --ros-args ...`` stopped by SIGINT /
+As a process: ``python -m csea_ros.nodes.recorder_node --ros-args ...`` stopped by SIGINT /
 SIGTERM (valid file, exit 0), killed by SIGKILL (readable to its last chunk), and refused
 configurations (exit 2, clear message, no file).
 """
@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Bool  # noqa: E402
 
 from csea_ros.analysis.bag import read_run  # noqa: E402
-from csea_ros.recording.recorder_node import RecorderConfigError, RecorderNode  # noqa: E402
+from csea_ros.nodes.recorder_node import RecorderConfigError, RecorderNode  # noqa: E402
 from csea_ros.recording.schemas import message_definition  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -217,7 +217,7 @@ def procs() -> Iterator[_Procs]:
 
 
 def _recorder_args(out: Path, *params: str) -> list[str]:
-    args = ['-m', 'csea_ros.recording.recorder_node', '--ros-args',
+    args = ['-m', 'csea_ros.nodes.recorder_node', '--ros-args',
             '-p', f'output_path:={out}']
     for p in params:
         args += ['-p', p]

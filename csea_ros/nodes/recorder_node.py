@@ -2,7 +2,7 @@
 
 Thin rclpy shell around :class:`csea_ros.recording.mcap_recorder.McapRecorder`::
 
-    python -m csea_ros.recording.recorder_node --ros-args -p output_path:=run.mcap \\
+    python -m csea_ros.nodes.recorder_node --ros-args -p output_path:=run.mcap \\
         -p topics:='[joint_states, estop]' -p metadata_json:='{"scenario": "thesis_sim"}'
 
 Type of each topic, first match wins: the ``types`` parameter (parallel to ``topics``), the ROS
@@ -38,21 +38,21 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from csea_ros.nodes.common import main_for
-from csea_ros.nodes.scheduling import declare_realtime_priority
-from csea_ros.recording.mcap_recorder import (
+from ..recording.mcap_recorder import (
     DEFAULT_CHUNK_SIZE,
     DEFAULT_MAX_CHUNK_INTERVAL_S,
     McapRecorder,
     RecorderError,
 )
-from csea_ros.recording.schemas import (
+from ..recording.schemas import (
     UnknownMessageTypeError,
     message_definition,
     normalize_type_name,
     split_type_name,
 )
-from csea_ros.recording.topics import TOPIC_TYPES
+from ..recording.topics import TOPIC_TYPES
+from .common import main_for
+from .scheduling import declare_realtime_priority
 
 __all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderConfigError', 'RecorderNode', 'main',
            'resolve_message_class']

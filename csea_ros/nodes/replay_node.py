@@ -44,9 +44,15 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from ..analysis.bag import (
+    EmptyRunError,
+    McapFormatError,
+    Run,
+    RunTruncatedWarning,
+    TopicNotFoundError,
+)
+from ..analysis.bag import read_run as _read_run
 from ..model.params import ParameterError
-from .bag import EmptyRunError, McapFormatError, Run, RunTruncatedWarning, TopicNotFoundError
-from .bag import read_run as _read_run
 
 NODE_NAME = 'replay'
 TICK_S = 0.001
@@ -123,7 +129,7 @@ class ReplayNode(Node):
         self.loop = bool(self.get_parameter('loop').value)
         wanted = [t for t in self.get_parameter('topics').value or [] if t]
         self.run = self._read(path, wanted or None)
-        from ..nodes.common import reliable
+        from .common import reliable
         qos = reliable(int(self.get_parameter('qos_depth').value))
         self.names: list[str] = []
         self.publishers_: list[Any] = []
@@ -237,7 +243,7 @@ class ReplayNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    from ..nodes.common import main_for
+    from .common import main_for
     return main_for(ReplayNode, NODE_NAME, __doc__, args)
 
 
