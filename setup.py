@@ -13,8 +13,8 @@ from setuptools import find_packages, setup
 
 PACKAGE = 'csea_ros'
 
-# Executables: ros2 run name -> module:function.  One table so setup.py, the pip launchers and
-# the test that checks the ament layout agree.
+# Executables: ros2 run name -> module:function, one name per executable.  One table so setup.py,
+# the pip launchers and the test that checks the ament layout agree.
 EXECUTABLES = {
     'csea-sim': 'csea_ros.cli.sim:main',
     'csea-bridge': 'csea_ros.cli.bridge:main',
@@ -25,9 +25,7 @@ EXECUTABLES = {
     'sim_plant': 'csea_ros.nodes.sim_plant_node:main',
     'hardware_bridge': 'csea_ros.nodes.hardware_bridge_node:main',
     'recorder': 'csea_ros.nodes.recorder_node:main',
-    'run': 'csea_ros.cli.run:main',
     'csea-run': 'csea_ros.cli.run:main',
-    'analyze': 'csea_ros.cli.analyze:main',
     'csea-analyze': 'csea_ros.cli.analyze:main',
     'replay': 'csea_ros.nodes.replay_node:main',
     'csea-design': 'csea_ros.cli.design:main',

@@ -2,7 +2,7 @@
 
     csea-run --scenario thesis_sim [--set key=value ...] [--seed N] [--out DIR] [--json PATH]
              [--mode lockstep|realtime] [--record TOPIC ...] [--timeout S] [--quiet]
-    ros2 run csea_ros run --scenario thesis_sim
+    ros2 run csea_ros csea-run --scenario thesis_sim
 
 Starts ``sim_plant``, ``reference``, ``impedance_controller``, ``gait_phase`` and ``recorder``
 (``python -m csea_ros.nodes.<name>_node``, each in its own process group) with one generated

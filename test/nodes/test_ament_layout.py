@@ -15,7 +15,7 @@ from helpers_nodes import REPO, domain_id
 
 VENV = Path(sys.prefix)
 NODES = {'gait_phase', 'reference', 'impedance_controller', 'sim_plant', 'recorder'}
-TOOLS = {'csea-sim', 'fit_gait', 'run', 'csea-run', 'csea-design', 'csea-bridge'}
+TOOLS = {'csea-sim', 'fit_gait', 'csea-run', 'csea-analyze', 'csea-design', 'csea-bridge'}
 
 
 def _documented() -> dict[str, str]:
@@ -48,6 +48,11 @@ def test_ament_index_layout() -> None:
     documented = set(_documented())  # setup.py's EXECUTABLES: the one table of executables
     assert NODES | TOOLS <= documented  # other engineers' nodes (hardware_bridge, ...) too
     assert executables == documented
+
+
+def test_one_name_per_executable() -> None:
+    targets = list(_documented().values())
+    assert sorted(targets) == sorted(set(targets)), 'two names for one entry point'
 
 
 @pytest.mark.parametrize('name', sorted((NODES | TOOLS) - {'recorder'}))
