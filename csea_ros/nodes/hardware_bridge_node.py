@@ -87,8 +87,8 @@ scenario is ``sim.scenario`` (+ ``sim.set`` key=value list) or, when that is emp
 SYNCs (:class:`PlantShaft` with a clock: a late period holds the torque longer, as on the bench,
 and the plant keeps time with the reference node); ``sim.duration_s`` > 0 ends the run (exit 0)
 after that much plant time.  Fault injection for tests: the service ``~/sim/inject``
-(csea_msgs/srv/ResetFault; the request's ``reason`` is the command): ``overcurrent`` (EMCY
-0x2310, persists until cleared), ``emcy:0xCODE`` (one shot), ``heartbeat_loss``,
+(csea_msgs/srv/InjectFault, the fault's name in ``fault``): ``overcurrent`` (EMCY
+0x2310, persists until cleared), ``emcy`` with ``emcy_code`` (one shot), ``heartbeat_loss``,
 ``imu_garbage`` (bytes that never form a frame, as a baud mismatch), ``imu_unplug``,
 ``imu_hang``, ``bus_off`` (bus-off error frames every 50 ms), ``clear`` (remove every cause;
 an unplugged IMU comes back on a new pty).
@@ -112,7 +112,7 @@ from typing import Any
 
 import can
 from csea_msgs.msg import ActuatorCommand, GroundContact
-from csea_msgs.srv import ResetFault
+from csea_msgs.srv import InjectFault, ResetFault
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -160,8 +160,11 @@ CAN_BITRATES = (10_000, 20_000, 50_000, 125_000, 250_000, 500_000, 800_000, 1_00
 #: CAN error-frame flag of a bus-off controller (linux/can/error.h CAN_ERR_BUSOFF).
 CAN_ERR_BUSOFF = 0x40
 SAFE_STATE_POLICIES = ('release', 'engage')
-SIM_COMMANDS = ('overcurrent', 'emcy:0xCODE', 'heartbeat_loss', 'imu_garbage', 'imu_unplug',
-                'imu_hang', 'bus_off', 'clear')
+#: The faults ``~/sim/inject`` takes: the name constants of csea_msgs/srv/InjectFault.
+SIM_FAULTS = (InjectFault.Request.OVERCURRENT, InjectFault.Request.EMCY,
+              InjectFault.Request.HEARTBEAT_LOSS, InjectFault.Request.IMU_GARBAGE,
+              InjectFault.Request.IMU_UNPLUG, InjectFault.Request.IMU_HANG,
+              InjectFault.Request.BUS_OFF, InjectFault.Request.CLEAR)
 
 _S, _D, _I, _B, _SA = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
                        ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_BOOL,
@@ -510,21 +513,23 @@ class SimulatedDevices:
 
         threading.Thread(target=run, daemon=True, name='sim-bus-off').start()
 
-    def inject(self, what: str) -> str:
+    def inject(self, what: str, emcy_code: int = 0) -> str:
+        """Inject the fault ``what`` (one of :data:`SIM_FAULTS`; ``emcy_code`` for ``emcy``);
+        returns what was done, raises ValueError for an unknown name or code."""
         what = what.strip()
         assert self.razor is not None
+        if what != 'emcy' and emcy_code != 0:
+            raise ValueError(f'emcy_code is for fault emcy only, got {emcy_code:#06x} with '
+                             f'{what!r}')
         if what == 'overcurrent':
             self.epos.persistent_fault = 0x2310
             self.epos.inject_fault(0x2310)
-        elif what.startswith('emcy:'):
-            try:
-                code = int(what[5:], 0)
-            except ValueError:
-                raise ValueError(f'emcy: expected a code such as emcy:0x4210, got {what!r}') \
-                    from None
-            if not 0x1000 <= code <= 0xFFFF:
-                raise ValueError(f'emcy: code must be an error code 0x1000..0xFFFF, got {what}')
-            self.epos.inject_fault(code)
+        elif what == 'emcy':
+            if not 0x1000 <= emcy_code <= 0xFFFF:
+                raise ValueError('emcy: emcy_code must be an error code 0x1000..0xFFFF, got '
+                                 f'{emcy_code:#06x}')
+            self.epos.inject_fault(emcy_code)
+            return f'injected emcy {emcy_code:#06x}'
         elif what == 'heartbeat_loss':
             self.epos.stop_heartbeat()
         elif what == 'imu_garbage':
@@ -546,7 +551,7 @@ class SimulatedDevices:
                 self._start_razor()
             self._stop_bus_off()
         else:
-            raise ValueError(f'unknown command {what!r}; known: {", ".join(SIM_COMMANDS)}')
+            raise ValueError(f'unknown fault {what!r}; known: {", ".join(SIM_FAULTS)}')
         return f'injected {what}'
 
 
@@ -687,7 +692,7 @@ class HardwareBridgeNode(Node):
         self.create_subscription(Bool, 'estop', self._on_estop, reliable(10))
         self.create_service(ResetFault, '~/reset_fault', self._on_reset)
         if self.simulated:
-            self.create_service(ResetFault, '~/sim/inject', self._on_inject)
+            self.create_service(InjectFault, '~/sim/inject', self._on_inject)
         self._js = JointState()
         self._js.name = ['knee', 'actuator']
         self._imu_msg = Imu()
@@ -1164,15 +1169,15 @@ class HardwareBridgeNode(Node):
             self.get_logger().info(f'reset_fault ({reason}): {response.message}')
             return response
 
-    def _on_inject(self, request: ResetFault.Request, response: ResetFault.Response
-                   ) -> ResetFault.Response:
+    def _on_inject(self, request: InjectFault.Request, response: InjectFault.Response
+                   ) -> InjectFault.Response:
         assert self.sim is not None
         try:
-            response.message = self.sim.inject(request.reason)
+            response.message = self.sim.inject(request.fault, request.emcy_code)
             response.success = True
         except ValueError as exc:
             response.success, response.message = False, str(exc)
-        self.get_logger().warning(f'sim/inject {request.reason!r}: {response.message}')
+        self.get_logger().warning(f'sim/inject {request.fault!r}: {response.message}')
         return response
 
     # -- shutdown ---------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ set(msg_files
 )
 set(srv_files
   "srv/ResetFault.srv"
+  "srv/InjectFault.srv"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

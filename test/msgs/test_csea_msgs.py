@@ -258,6 +258,27 @@ def test_reset_fault_service_round_trip():
     assert deserialize_message(serialize_message(resp), ResetFault.Response) == resp
 
 
+def test_inject_fault_service_names_and_round_trip():
+    """The fault-injection service of the bridge's simulated devices: the fault by name (one
+    constant per fault the simulated devices can produce), the EMCY code as a number."""
+    from csea_msgs.srv import InjectFault
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    assert InjectFault.Request.get_fields_and_field_types() == {'fault': 'string',
+                                                                'emcy_code': 'uint16'}
+    assert InjectFault.Response.get_fields_and_field_types() == {'success': 'boolean',
+                                                                 'message': 'string'}
+    names = {k: getattr(InjectFault.Request, k) for k in dir(InjectFault.Request)
+             if k.isupper() and isinstance(getattr(InjectFault.Request, k), str)}
+    assert names == {'OVERCURRENT': 'overcurrent', 'EMCY': 'emcy',
+                     'HEARTBEAT_LOSS': 'heartbeat_loss', 'IMU_GARBAGE': 'imu_garbage',
+                     'IMU_UNPLUG': 'imu_unplug', 'IMU_HANG': 'imu_hang', 'BUS_OFF': 'bus_off',
+                     'CLEAR': 'clear'}
+    req = InjectFault.Request(fault=InjectFault.Request.EMCY, emcy_code=0x4210)
+    assert deserialize_message(serialize_message(req), InjectFault.Request) == req
+    assert InjectFault.Request().fault == '' and InjectFault.Request().emcy_code == 0
+
+
 @pytest.mark.parametrize('name', MSG_NAMES)
 def test_installed_msg_files_match_sources(name):
     """The recorder builds MCAP schemas from <prefix>/share/csea_msgs/msg/*.msg: they must be
@@ -268,8 +289,10 @@ def test_installed_msg_files_match_sources(name):
 
 
 def test_installed_srv_file_and_package_index(monkeypatch):
-    installed = PREFIX / 'share' / 'csea_msgs' / 'srv' / 'ResetFault.srv'
-    assert installed.read_text() == (SRC / 'srv' / 'ResetFault.srv').read_text()
+    for name in ('ResetFault', 'InjectFault'):
+        installed = PREFIX / 'share' / 'csea_msgs' / 'srv' / f'{name}.srv'
+        assert installed.read_text() == (SRC / 'srv' / f'{name}.srv').read_text()
+    assert {p.stem for p in (SRC / 'srv').glob('*.srv')} == {'ResetFault', 'InjectFault'}
     sources = {p.stem for p in (SRC / 'msg').glob('*.msg')}
     assert sources == set(MSG_NAMES), 'test MSG_NAMES out of date with msg_defs/csea_msgs/msg'
 

@@ -25,7 +25,7 @@ from helpers_nodes import REPO, domain_id, node_env, stop
 pytestmark = [pytest.mark.ros]
 
 rclpy = pytest.importorskip('rclpy')
-from csea_msgs.srv import ResetFault  # noqa: E402
+from csea_msgs.srv import InjectFault, ResetFault  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from helpers_command_source import CommandSource  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
@@ -78,7 +78,7 @@ class Probe(CommandSource):
                                       reliable(10))
         self.pub_estop = self.node.create_publisher(Bool, 'estop', reliable(10))
         self.reset = self.node.create_client(ResetFault, '/hardware_bridge/reset_fault')
-        self.inject_client = self.node.create_client(ResetFault, '/hardware_bridge/sim/inject')
+        self.inject_client = self.node.create_client(InjectFault, '/hardware_bridge/sim/inject')
         self.start()
 
     def setpoint_angle(self) -> float:
@@ -116,11 +116,19 @@ class Probe(CommandSource):
         return None
 
     def call(self, client: Any, text: str, timeout: float = 10.0) -> ResetFault.Response:
+        """``~/reset_fault`` with the reason ``text``."""
+        return self._call(client, ResetFault.Request(reason=text), timeout)
+
+    def inject(self, fault: str, emcy_code: int = 0,
+               timeout: float = 10.0) -> InjectFault.Response:
+        """``~/sim/inject`` of the fault named ``fault``."""
+        return self._call(self.inject_client,
+                          InjectFault.Request(fault=fault, emcy_code=emcy_code), timeout)
+
+    def _call(self, client: Any, req: Any, timeout: float) -> Any:
         assert client.wait_for_service(timeout_sec=timeout), 'service not available'
-        req = ResetFault.Request()
-        req.reason = text
         fut = client.call_async(req)
-        wait_for(fut.done, timeout, f'service answer to {text!r}')
+        wait_for(fut.done, timeout, f'service answer to {req}')
         return fut.result()
 
 
@@ -230,6 +238,24 @@ def test_watchdog_safe_state_then_reset(bridge) -> None:
              'torque applied again after the reset')
 
 
+def test_inject_refuses_what_it_does_not_know(bridge) -> None:
+    """A request the simulated devices cannot carry out is refused with the reason and changes
+    nothing: the bridge keeps applying torque, no safe state."""
+    proc, probe = bridge
+    _running(probe, torque=1.0)
+    t0 = time.monotonic()
+    for fault, code, reason in (('melt', 0, 'unknown fault'),
+                                (InjectFault.Request.EMCY, 0x0042, '0x1000..0xFFFF'),
+                                (InjectFault.Request.OVERCURRENT, 0x2310, 'emcy only')):
+        resp = probe.inject(fault, code)
+        assert not resp.success and reason in resp.message, (fault, resp.message)
+    time.sleep(0.3)
+    st = probe.status('safe state', t0)
+    assert st is None or st.level == DiagnosticStatus.OK, st.message
+    wait_for(lambda: (m := probe.latest_js()) is not None and m.effort[1] != 0.0, 3.0,
+             'torque still applied')
+
+
 @pytest.mark.parametrize('inject, expect', [
     ('overcurrent', 'over-current'),
     ('heartbeat_loss', 'heartbeat'),
@@ -242,7 +268,7 @@ def test_injected_fault_safe_state_refused_then_accepted(bridge, inject: str,
     proc, probe = bridge
     _running(probe, torque=1.0)
     t0 = time.monotonic()
-    resp = probe.call(probe.inject_client, inject)
+    resp = probe.inject(inject)
     assert resp.success, resp.message
     st = wait_for(lambda: (s := probe.status('safe state', t0)) is not None
                   and s.level == DiagnosticStatus.ERROR and expect in s.message and s, 5.0,
@@ -251,7 +277,7 @@ def test_injected_fault_safe_state_refused_then_accepted(bridge, inject: str,
     time.sleep(0.3)
     resp = probe.call(probe.reset, f'test: {inject} still present')
     assert not resp.success and 'refused' in resp.message, resp.message
-    assert probe.call(probe.inject_client, 'clear').success
+    assert probe.inject(InjectFault.Request.CLEAR).success
     time.sleep(0.8)  # heartbeats / IMU frames / quiet bus return
     resp = probe.call(probe.reset, f'test: {inject} cleared')
     assert resp.success, resp.message
