@@ -1,6 +1,6 @@
 # hardware_bridge on the laboratory specimen (thesis chapter 5.4 / 7), ROS 2 --params-file format.
 # Run: ros2 run csea_ros hardware_bridge --ros-args --params-file config/nodes/hardware_bridge.yaml
-# Sources: /work/shared/notes/hardware-facts.md ("facts"), thesis section 5.4 / Table 4.6 / 7.1,
+# Sources: docs/hardware.md ("facts"), thesis section 5.4 / Table 4.6 / 7.1,
 # csea_ros/hardware/README.md.  All parameters are read-only; floats are written as floats.
 /**:
   ros__parameters:

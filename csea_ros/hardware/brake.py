@@ -1,6 +1,6 @@
 """Brake driver: the KEB COMBINORM 02.02.120 switched by an EPOS digital output.
 
-Facts (``/work/shared/notes/hardware-facts.md``, "The brake: energised = locked"; thesis 5.4):
+Facts (``docs/hardware.md``, "The brake: energised = locked"; thesis section 5.4):
 
 - KEB documents COMBINORM as open-circuit operated: torque builds up when the coil is ENERGISED
   and drops when it is switched off.  Output ON = MOSFET on = coil energised = brake ENGAGED
@@ -37,7 +37,7 @@ from collections.abc import Callable
 
 from csea_ros.hardware.interfaces import DigitalOutputPort
 
-#: Output letter -> bit in 0x2078 sub 1 (notes: bits 15..12 = outputs A..D).
+#: Output letter -> bit in 0x2078 sub 1 (docs/hardware.md: bits 15..12 = outputs A..D).
 OUTPUT_BITS: dict[str, int] = {'A': 15, 'B': 14, 'C': 13, 'D': 12}
 
 

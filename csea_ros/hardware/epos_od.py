@@ -81,9 +81,9 @@ HARDWARE_EPOS_24_5 = 0x6210
 FIRMWARE_HEARTBEAT_CONSUMER = 0x2030  # consumer 0x1016; PDO COB-ID valid bit evaluated
 FIRMWARE_I2T_STATUS_BIT = 0x2032  # statusword bit 11 "internal limit active"
 FIRMWARE_PDO_LOSS_FIXED = 0x2033  # "sporadic losing of TxSDO, RxPDO or TxPDO" at high bus load
-#: Number of PDOs of each direction on the EPOS (notes: 4 RPDO, 4 TPDO).
+#: Number of PDOs of each direction on the EPOS (docs/hardware.md: 4 RPDO, 4 TPDO).
 N_PDO = 4
-#: Mapping entries per PDO (notes: up to 8 objects each).
+#: Mapping entries per PDO (docs/hardware.md: up to 8 objects each).
 N_PDO_ENTRIES = 8
 #: Bit 31 of a PDO COB-ID: PDO not valid.
 PDO_NOT_VALID = 1 << 31
@@ -140,7 +140,7 @@ class DriveState(enum.Enum):
     UNKNOWN = 'unknown'
 
 
-#: (mask, value, state): DSP-402 statusword patterns; the notes' EPOS patterns agree
+#: (mask, value, state): DSP-402 statusword patterns; the EPOS patterns of docs/hardware.md agree
 #: (Switch On Disabled x1xx 0000, Ready 01x 0001, Switched On 01x 0011, Enabled 01x 0111,
 #: Fault x 1000).
 _STATE_PATTERNS: tuple[tuple[int, int, DriveState], ...] = (
@@ -155,7 +155,8 @@ _STATE_PATTERNS: tuple[tuple[int, int, DriveState], ...] = (
 )
 
 #: Canonical statusword of each state as the simulated drive reports it (bit 8 "offset current
-#: measured" is set on the EPOS once the power stage has calibrated, cf. the notes' pattern).
+#: measured" is set on the EPOS once the power stage has calibrated, cf. the pattern in
+#: docs/hardware.md).
 STATUSWORD_OF_STATE: dict[DriveState, int] = {
     DriveState.NOT_READY_TO_SWITCH_ON: 0x0000,
     DriveState.SWITCH_ON_DISABLED: 0x0140,
@@ -190,7 +191,7 @@ def measure_init(statusword: int) -> bool:
 
 
 def current_limit_active(statusword: int) -> bool:
-    """Statusword bit 11: the EPOS I2t current limit is active (notes)."""
+    """Statusword bit 11: the EPOS I2t current limit is active (docs/hardware.md)."""
     return bool(statusword & SW_INTERNAL_LIMIT_BIT)
 
 

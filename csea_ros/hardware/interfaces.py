@@ -3,7 +3,7 @@
 Pure typing, no behaviour.  ``Shaft`` is what the simulated EPOS drives (the plant model in
 ``csea_ros/model`` provides an adapter; the tests use a rigid inertia from
 ``test/hardware/conftest.py``).  ``DigitalOutputPort`` is what the brake driver needs from a
-drive (the EPOS digital outputs 0x2078, ``/work/shared/notes/hardware-facts.md``).
+drive (the EPOS digital outputs 0x2078, ``docs/hardware.md``).
 """
 
 from __future__ import annotations

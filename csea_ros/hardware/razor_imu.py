@@ -1,6 +1,6 @@
 """Driver of the SparkFun SEN-10736 9DOF Razor IMU running the Razor AHRS firmware (pyserial).
 
-Protocol (``/work/shared/notes/hardware-facts.md``; firmware ptrbrtz/razor-9dof-ahrs v1.4.2,
+Protocol (``docs/hardware.md``; firmware ptrbrtz/razor-9dof-ahrs v1.4.2,
 talked to, not copied): 57600 baud 8N1; one frame every 20 ms (50 Hz); ``#o0``/``#o1`` stop /
 start streaming; ``#ot`` text frames ``#YPR=yaw,pitch,roll\\r\\n`` in degrees; ``#ob`` binary
 frames of 3 x float32 little endian (yaw, pitch, roll, degrees, 12 bytes); ``#f`` one frame;

@@ -2,7 +2,7 @@
 
 ``os.openpty()`` gives a master/slave pair; the slave is put into raw mode (``tty.setraw``: no
 echo, no CR/LF translation) and its name (:attr:`SimRazor.port`) is what
-:class:`~.razor_imu.RazorImu` opens with pyserial (``/work/shared/notes/hardware-facts.md``:
+:class:`~.razor_imu.RazorImu` opens with pyserial (``docs/hardware.md``:
 a pty works for text and binary round trips; ``loop://`` only echoes).  The simulator keeps its
 own handle on the slave so the master side does not see EIO while no client is attached.
 

@@ -5,7 +5,7 @@ into SI quantities at the harmonic-drive output (rad, rad/s, N m) and back.  The
 (:mod:`csea_ros.hardware.epos`) and the simulated drive (:mod:`csea_ros.hardware.sim_epos`) both
 use it, so a scaling error cannot hide between them.
 
-Sources (see ``/work/shared/notes/hardware-facts.md``):
+Sources (see ``docs/hardware.md``):
 
 - position actual 0x6064 is in quadcounts = 4 x encoder lines per motor turn; the MR Type L
   encoder gives "4000 counts per turn in quadrature" = 1000 lines (thesis section 5.4);

@@ -1,6 +1,6 @@
 """Parameter sets of the CSEA knee, as frozen dataclasses validated once at load time.
 
-Every number has its source in the thesis (``../shared/spec/csea_thesis.txt``); the YAML files in
+Every number has its source in the thesis (cited in ``docs/thesis.md``); the YAML files in
 ``config/params/`` repeat the sources next to the values.  Loading is strict: an unknown key, a
 missing key without default, a non-finite value or a value outside its physical range raises
 :class:`ParameterError` naming the dotted key, so a typo never silently falls back to a default.
@@ -137,7 +137,7 @@ class BrakeParams:
     """Electromagnetic brake KEB Combinorm 02.02.120 (section 5.4, Eq 5.1).
 
     The specimen's brake is energised = locked: it RELEASES on power loss (see
-    ``../shared/notes/hardware-facts.md``).  The datasheet's rise time is not public, so the
+    ``docs/hardware.md``).  The datasheet's rise time is not public, so the
     first-order time constant t_12 of Eq 5.1 is a parameter (5 ms assumed).
     """
 

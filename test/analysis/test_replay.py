@@ -67,7 +67,7 @@ class Listener:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain)
         self.node = rclpy.create_node(f'listener_{domain}', context=self.ctx)
-        try:  # the events executor keeps up with 1 kHz streams in Python (see the notes)
+        try:  # the events executor keeps up with 1 kHz streams in Python (docs/ros2-from-pypi.md)
             from rclpy.experimental import EventsExecutor
             self.executor = EventsExecutor(context=self.ctx)
         except ImportError:
@@ -149,7 +149,7 @@ def test_replay_into_a_subscriber_keeps_count_order_bytes_and_timing(sine_mcap,
     dev = (arrival - arrival[0]) - expected
     span = expected[-1]
     # Tolerances: the replay's own 1 ms tick, plus DDS and the Python listener on 2 shared cores
-    # (the notes measured p99 1.2 ms, max 4 ms for a 1 kHz timer on an idle machine; under the
+    # (docs/ros2-from-pypi.md: p99 1.2 ms, max 4 ms for a 1 kHz timer on an idle machine; under the
     # load of a parallel test suite bursts of 50-150 ms were seen here, hence no bound on the
     # tail: the typical error and the absence of drift are what the replay controls).
     err = np.abs(dev - np.median(dev))

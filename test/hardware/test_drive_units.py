@@ -1,4 +1,4 @@
-"""DriveScaling: validation and conversions (numbers from the thesis and the EPOS notes)."""
+"""DriveScaling: validation and conversions (numbers from the thesis and docs/hardware.md)."""
 
 from __future__ import annotations
 
