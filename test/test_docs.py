@@ -97,3 +97,30 @@ def test_the_files_the_docs_name_exist():
             if ref.startswith(roots) and '*' not in ref and not (ROOT / ref).exists():
                 bad.append(f'{page.relative_to(ROOT)}: {ref}')
     assert not bad, bad
+
+
+def _node_modules() -> dict[str, Path]:
+    import ast
+    tree = ast.parse((ROOT / 'setup.py').read_text(encoding='utf-8'))
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], 'id', '') == 'EXECUTABLES':
+            exes = ast.literal_eval(node.value)
+            return {name: ROOT / (target.split(':')[0].replace('.', '/') + '.py')
+                    for name, target in exes.items() if '.nodes.' in target}
+    raise AssertionError('setup.py has no EXECUTABLES table')
+
+
+@pytest.mark.parametrize('name', sorted(_node_modules()))
+def test_every_node_has_its_page_and_a_short_module_summary(name: str):
+    """The node's prose (topics, QoS, parameters, safe state) is on docs/nodes/<name>.md; the
+    module opens with a summary of 3-8 lines that points to it."""
+    import ast
+    module = _node_modules()[name]
+    page = ROOT / 'docs' / 'nodes' / f'{name}.md'
+    assert page.is_file(), page
+    assert f'csea_ros/nodes/{module.name}' in page.read_text(encoding='utf-8')
+    doc = ast.get_docstring(ast.parse(module.read_text(encoding='utf-8'))) or ''
+    assert 3 <= len(doc.splitlines()) <= 8, (module.name, len(doc.splitlines()))
+    assert f'docs/nodes/{name}.md' in doc
+    index = (ROOT / 'docs' / 'nodes' / 'README.md').read_text(encoding='utf-8')
+    assert f'`docs/nodes/{name}.md`' in index

@@ -98,6 +98,7 @@ def stamp_ns(stamp: Any) -> int:
 
 
 def set_stamp(stamp: Any, ns: int) -> None:
+    """Set a builtin_interfaces/Time ``stamp`` to ``ns`` nanoseconds."""
     stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
 
 
@@ -137,6 +138,7 @@ class StampMatcher:
         self.data: dict[str, dict[int, Any]] = {n: {} for n in self.names}
 
     def add(self, name: str, ns: int, msg: Any) -> None:
+        """Keep ``msg`` of input ``name`` under its stamp ``ns`` (the newest ``keep`` per input)."""
         d = self.data[name]
         d[ns] = msg
         if len(d) > self.keep:
@@ -144,11 +146,13 @@ class StampMatcher:
                 del d[old]
 
     def complete(self, ns: int) -> dict[str, Any] | None:
+        """The messages of every input stamped ``ns``, or None while one is missing."""
         if all(ns in self.data[n] for n in self.names):
             return {n: self.data[n][ns] for n in self.names}
         return None
 
     def drop_through(self, ns: int) -> None:
+        """Forget every message stamped ``ns`` or earlier."""
         for d in self.data.values():
             for old in [k for k in d if k <= ns]:
                 del d[old]
@@ -158,6 +162,7 @@ class StampMatcher:
 
 @dataclasses.dataclass(frozen=True)
 class ParamSpec:
+    """One ROS parameter derived from a model dataclass field: name, default, type, description."""
     name: str
     default: Any
     kind: int
@@ -262,10 +267,12 @@ def unflatten(values: Mapping[str, Any], specs: Iterable[ParamSpec], prefix: str
 
 
 def system_specs() -> list[ParamSpec]:
+    """The ROS parameters of :class:`~csea_ros.model.params.SystemParams`, under ``params.``."""
     return dataclass_specs(SystemParams(), 'params')
 
 
 def reference_specs() -> list[ParamSpec]:
+    """The ROS parameters of the scenario's ReferenceSpec, under ``reference.``."""
     return dataclass_specs(ReferenceSpec(), 'reference')
 
 
@@ -412,6 +419,7 @@ def _ros_args(argv: list[str]) -> list[str]:
 
 
 def missing_params_files(argv: list[str]) -> list[str]:
+    """The ``--params-file`` arguments of ``argv`` that name no file."""
     args = _ros_args(argv)
     return [args[i + 1] for i, a in enumerate(args[:-1])
             if a == '--params-file' and not Path(args[i + 1]).is_file()]
@@ -582,6 +590,7 @@ class ReadyMarker:
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def holds(self) -> bool:
+        """True when every publisher and subscription has its required number of matches."""
         for kind, topic, n in self.conditions:
             if kind == 'pub' and self.publishers[topic].get_subscription_count() < n:
                 return False

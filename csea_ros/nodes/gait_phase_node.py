@@ -1,26 +1,10 @@
-"""``gait_phase``: stance / swing-flexion / swing-extension, gait progress and cycle period from
-the leg's own signals, as a node around :class:`csea_ros.model.gait_phase.GaitPhaseDetector`.
+"""``gait_phase``: stance / swing flexion / swing extension, gait progress and cycle period from
+the leg's own signals (ground contact and knee velocity), around
+:class:`csea_ros.model.gait_phase.GaitPhaseDetector`.
 
     ros2 run csea_ros gait_phase --ros-args --params-file config/nodes/gait_phase.yaml
 
-Estimates (csea_msgs/GaitPhase, ``detector`` = ``contact+knee_velocity``) stamped with the
-stamp of the ``joint_states`` sample they come from: heel strike = rising edge of
-``ground_contact``, swing flexion / extension from the sign of the knee velocity (the knee-aware
-check the thesis asks for next to the reference-driven brake FSM, section 6.3).  In lockstep
-(``lockstep`` true) the joint state and the contact of the same stamp are paired, so the output
-is deterministic: the detector sees every sample and an estimate is published on every phase
-or cycle change and otherwise on the samples stamped on the ``lockstep_rate_hz`` grid (100 Hz:
-the progress between events is a straight line, the recorder is spared 90 % of the messages);
-in real time the newest contact is used, and at most ``realtime_rate_hz``
-(default 100 Hz: phase changes take tens of ms; the recorder and the CPU are spared 90 % of
-the messages) estimates are made.
-
-Parameters (``detector.*``, validated by :class:`~csea_ros.model.gait_phase.GaitPhaseParams`):
-``initial_cycle_period_s``, ``min_cycle_period_s``, ``max_cycle_period_s`` and
-``extension_velocity_rad_per_s``, all settable at runtime (the detector keeps its state).
-
-QoS: inputs reliable keep-last 5000 in lockstep, best-effort keep-last-1 in real time; output
-reliable keep-last 100, lockstep 5000 (phase events must not be lost).
+Topics, QoS, lockstep and real-time behaviour, parameters: ``docs/nodes/gait_phase.md``.
 """
 from __future__ import annotations
 
@@ -52,6 +36,7 @@ DETECTOR = 'contact+knee_velocity'
 
 
 class GaitPhaseNode(Node):
+    """The ``gait_phase`` node (``docs/nodes/gait_phase.md``)."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.declare_parameter('lockstep', True, ParameterDescriptor(
@@ -142,6 +127,7 @@ class GaitPhaseNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``gait_phase`` executable; returns the exit status."""
     return main_for(GaitPhaseNode, NODE_NAME, __doc__, args)
 
 

@@ -1,102 +1,11 @@
 """``hardware_bridge``: EPOS 24/5 (torque as current, encoder), Razor IMU (knee angle) and the KEB
-brake behind the same topics as ``sim_plant``, with watchdogs and device faults.
+brake behind the same topics as ``sim_plant``, with watchdogs and device faults; a thin node
+around the drivers of :mod:`csea_ros.hardware` (facts and sources: ``docs/hardware.md``).
 
     ros2 run csea_ros hardware_bridge --ros-args --params-file config/nodes/hardware_bridge.yaml
 
-A thin node around the drivers of :mod:`csea_ros.hardware` (no physics, no protocol here):
-:class:`~csea_ros.hardware.epos.EposDriver` (CANopen: RPDO1 + one SYNC per control period,
-TPDO1/2 answer it), :class:`~csea_ros.hardware.brake.BrakeDriver` (EPOS digital output) and
-:class:`~csea_ros.hardware.razor_imu.RazorImu` (serial).  A dedicated loop thread runs at
-``control_rate_hz`` on the monotonic clock (missed periods are counted, never burst); the ROS
-executor only handles subscriptions and services.  With ``start.joint_states_subscribers`` > 0
-the loop (the first SYNC, the plant's time 0) waits until that many subscriptions of
-``joint_states`` are matched (csea-run: controller, gait_phase, recorder), at most
-``start.timeout_s``.
-
-Topics (relative names, the same types, QoS and conventions as ``sim_plant``, so the controller
-cannot tell them apart; publishers reliable keep-last 100):
-
-* subscribes ``actuator_command`` (csea_msgs/ActuatorCommand, reliable keep-last 100) and
-  ``estop`` (std_msgs/Bool, reliable keep-last 10);
-* ``joint_states`` (sensor_msgs/JointState), one per control period with fresh drive feedback,
-  stamped with the node clock at the SYNC that sampled it; joints ``knee`` and ``actuator``:
-  position (rad): knee = IMU shank angle (gap fill below), actuator = EPOS position actual
-  (quadcounts -> rad at the gear output, :class:`~csea_ros.hardware.units.DriveScaling`);
-  velocity (rad/s): knee = rate between the last two IMU samples (the Razor AHRS firmware gives
-  angles only), actuator = EPOS velocity actual (integer motor rpm -> rad/s); effort (N m): knee
-  = k_s (theta_a - theta_knee) from the measured angles, actuator = torque of the drive's current
-  actual (the current of the previous setpoint, in force until this SYNC), both through
-  :func:`csea_ros.model.plant_io.measured_efforts` like ``sim_plant``;
-* ``imu`` (sensor_msgs/Imu, frame ``knee``): orientation = rotation by the knee angle about +y
-  (:func:`~csea_ros.model.plant_io.axis_angle_quaternion`), angular_velocity.y = knee velocity,
-  linear_acceleration_covariance[0] = -1 (none), once per IMU sample (the Razor's 50 Hz, like
-  ``sim_plant`` in real time), stamped at the control period that first used it;
-* ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): statuses ``hardware_bridge: safe state``
-  (ERROR with the reasons while latched), ``drive`` (state, EMCY / fault names, heartbeat age,
-  bus load estimate, frames/s, missed feedback), ``imu`` (rate, sample age, staleness, parser
-  counters), ``brake`` (policy, commanded, confirmed by the drive's output read-back) and
-  ``watchdog`` (command age); every ``1 / diagnostics_rate_hz`` (default 10 Hz: five statuses
-  with ~40 key/values cost about as much as the rest of a 1 kHz period in Python; ROS tools
-  expect ~1 Hz) and AT ONCE, in the same period, when the safe state changes; 0 = every
-  control period;
-* with ``publish_ground_contact``: ``ground_contact`` (csea_msgs/GroundContact), the scenario's
-  contact with simulated devices, else ``false`` (the test bench has no foot); on change and
-  every ``CONTACT_HEARTBEAT_S`` (20 ms; the controller bounds its age by ``max_contact_age_s``);
-* with simulated devices: ``sim/ground_truth`` (std_msgs/Float64MultiArray, the fields of
-  ``sim_plant``'s ``GROUND_TRUTH_FIELDS``): the plant state the drive sampled at that SYNC.
-
-Knee angle, 50 Hz IMU in a 1 kHz loop (the driver's gap-fill policy, ``imu.gap_fill``): default
-``hold``: each period uses the newest accepted IMU sample unchanged (up to 20 ms old, plus
-transport); its age is known and reported; noise is not amplified.  ``extrapolate`` adds the
-last rate for at most ``imu.max_extrapolation_s``.  A sample older than
-``watchdog.imu_stale_s`` (or a closed port, or only garbage) is a fault.
-
-Safe state and recovery.  Causes (each latched, with its reason on ``/diagnostics`` at ERROR):
-command older than ``watchdog.command_timeout_s`` (armed by the first command; before it the
-bridge holds current 0 and the brake per policy; the age counts the bridge loop's running time,
-so a freeze of the bridge itself is not taken for the controller's silence: see
-:class:`~csea_ros.nodes.timing.InputAge`), non-finite command, ``estop`` true, IMU stale
-or unplugged or sending garbage, any drive fault of the driver (EMCY by name, e.g. over-current
-0x2310; heartbeat lost for ``watchdog.heartbeat_timeout_s``; statusword FAULT; missing
-feedback), CAN bus-off (error frames with the bus-off flag from the CAN controller, or a send
-error).  The command is the impedance law (csea_ros.model.device_law), evaluated every period
-on the previous SYNC's feedback and the IMU estimate; past the law's horizon, for a command
-without a law, and for every latched bridge-level cause the bridge goes passive (stiffness and
-feed-forward ramp out over ``law.fallback_ramp_s``, damping stays, the brake locks only near its
-setpoint and slow; a fresh law after a reset blends in).  Before the first command: current 0
-and the brake per ``brake.safe_state_policy``: ``release`` (default: the KEB COMBINORM is
-energised = locked and releases on power loss, so every failure ends in that one state; the
-knee is then free) or ``engage`` (the spring carries the load; holds only while 24 V and the
-output stay up).  Bridge-level causes keep the power
-stage enabled so feedback keeps flowing; drive-level causes go through the
-driver's own safe state (setpoint 0, brake hook, controlword Shutdown), and ``joint_states``
-pause while the drive gives no feedback.  Recovery is explicit, never automatic: the service
-``~/reset_fault`` (csea_msgs/srv/ResetFault) re-checks every latched cause and refuses, naming
-it, while one persists (command still stale, estop still true, IMU still stale, no drive
-heartbeat, the drive staying in FAULT after the reset edge, bus-off frames still coming); else
-it resets and re-enables the drive and clears the latch.
-
-Simulated devices (``simulated_devices: true``): a :class:`~csea_ros.hardware.sim_epos.SimEpos`
-whose shaft is the model's plant (:class:`~csea_ros.hardware.plant_shaft.PlantShaft`, the
-scenario's load from ``prepare_run``) and a :class:`~csea_ros.hardware.sim_imu.SimRazor`
-streaming the plant's knee angle run IN THIS PROCESS (python-can's virtual bus only links buses
-of one process); the drivers still exchange real CAN frames and real pty bytes with them.  The
-scenario is ``sim.scenario`` (+ ``sim.set`` key=value list) or, when that is empty, the dotted
-``params.*`` / ``reference.*`` / ``scenario.*`` parameters (what ``csea-run`` writes for
-``sim_plant``, see :func:`runner_parameters`).  The plant integrates the wall time between two
-SYNCs (:class:`PlantShaft` with a clock: a late period holds the torque longer, as on the bench,
-and the plant keeps time with the reference node); ``sim.duration_s`` > 0 ends the run (exit 0)
-after that much plant time.  Fault injection for tests: the service ``~/sim/inject``
-(csea_msgs/srv/InjectFault, the fault's name in ``fault``): ``overcurrent`` (EMCY
-0x2310, persists until cleared), ``emcy`` with ``emcy_code`` (one shot), ``heartbeat_loss``,
-``imu_garbage`` (bytes that never form a frame, as a baud mismatch), ``imu_unplug``,
-``imu_hang``, ``bus_off`` (bus-off error frames every 50 ms), ``clear`` (remove every cause;
-an unplugged IMU comes back on a new pty).
-
-Parameters are read-only (device configuration); invalid values stop the node before any
-device is touched (exit 2); a device that cannot be brought up stops it with exit 1 after an
-orderly release; SIGINT/SIGTERM disable the drive in order (current 0, brake per policy,
-Shutdown, heartbeat consumer off, NMT pre-operational) and exit 0.
+Topics and QoS, the knee angle from the 50 Hz IMU, safe state and recovery, simulated devices and
+fault injection (``~/sim/inject``), parameters: ``docs/nodes/hardware_bridge.md``.
 """
 from __future__ import annotations
 
@@ -179,6 +88,7 @@ class DeviceStartError(RuntimeError):
 
 @dataclasses.dataclass(frozen=True)
 class Param:
+    """One row of the bridge's parameter table: name, default, type, description, bounds."""
     name: str
     default: Any
     kind: int
@@ -306,6 +216,8 @@ class BridgeConfig:
 
     @staticmethod
     def from_values(values: dict[str, Any]) -> BridgeConfig:
+        """Validate the parameter values (bounds, choices, finiteness) and build the
+        configuration; raises ParameterError naming the parameter."""
         v = values
         for p in PARAMS:
             x = v[p.name]
@@ -471,15 +383,18 @@ class SimulatedDevices:
         self.unplugged = False
 
     def start(self) -> None:
+        """Start the simulated EPOS and Razor."""
         self.epos.start()
         self._start_razor()
 
     @property
     def razor_port(self) -> str:
+        """The pseudo-terminal the simulated Razor streams on."""
         assert self.razor is not None
         return self.razor.port
 
     def stop(self) -> None:
+        """Stop the bus-off generator, the simulated Razor and the simulated EPOS."""
         self._stop_bus_off()
         if self.razor is not None:
             self.razor.stop()
@@ -579,6 +494,7 @@ class BusMonitor(can.Listener):
         self.error_frames = 0
 
     def on_message_received(self, msg: can.Message) -> None:
+        """Count a received frame (python-can listener); note bus-off error frames."""
         with self.lock:
             if msg.is_error_frame:
                 self.error_frames += 1
@@ -590,11 +506,13 @@ class BusMonitor(can.Listener):
             self.bits += frame_bits(msg.dlc)
 
     def add_own(self, dlcs: tuple[int, ...]) -> None:
+        """Count the frames the bridge sent itself, by their data lengths."""
         with self.lock:
             self.frames += len(dlcs)
             self.bits += sum(frame_bits(d) for d in dlcs)
 
     def totals(self) -> tuple[int, int]:
+        """(frames, bits) counted so far, for the bus load estimate."""
         with self.lock:
             return self.frames, self.bits
 
@@ -602,6 +520,7 @@ class BusMonitor(can.Listener):
 # -- the node --------------------------------------------------------------------------------
 
 class HardwareBridgeNode(Node):
+    """The ``hardware_bridge`` node (``docs/nodes/hardware_bridge.md``)."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.realtime_priority = declare_realtime_priority(self)
@@ -1206,6 +1125,7 @@ def main(args: list[str] | None = None) -> int:
     # The loop waits on CAN notifier threads every period: a shorter GIL switch interval than
     # the default 5 ms cuts the hand-over time (measured: 490 -> 680 SYNC/s on a loaded 2-core
     # machine, benchmarks/bench_bridge.py).
+    """Entry point of the ``hardware_bridge`` executable; returns the exit status."""
     sys.setswitchinterval(0.0005)
     try:
         return main_for(HardwareBridgeNode, NODE_NAME, __doc__, args)

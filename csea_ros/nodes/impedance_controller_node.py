@@ -1,41 +1,11 @@
-"""``impedance_controller``: brake FSM (section 6.3) + impedance law (Eq 6.3, 6.19) + friction
-compensation (Eq 7.3) + torque limit, as a node around
-:class:`csea_ros.model.control.ImpedanceController`.
+"""``impedance_controller``: brake FSM (section 6.3), impedance law (Eq 6.3, 6.19), friction
+compensation (Eq 7.3) and torque limit, around :class:`csea_ros.model.control.ImpedanceController`;
+it sends the law for the device to evaluate (:mod:`csea_ros.model.device_law`), not a torque.
 
-    ros2 run csea_ros impedance_controller --ros-args --params-file \\
+    ros2 run csea_ros impedance_controller --ros-args --params-file \
         config/nodes/impedance_controller.yaml
 
-The command it sends is the law, not a torque (:mod:`csea_ros.model.device_law`): setpoint,
-feed-forward and FSM state per knot up to ``params.controller.command_horizon_s`` ahead, the
-gains per state, evaluated by the device every period on its freshest measurement.  The
-reference comes as trajectory segments (``reference_trajectory``) that reach ahead; the
-controller samples them (:class:`csea_ros.model.trajectory.ReferenceBuffer`) and publishes the
-sample it used on ``reference`` (csea_msgs/KneeReference, for the recorder and ``gait_phase``).
-
-* lockstep (``lockstep`` true): the step for sample k runs when joint_states and
-  ground_contact stamped k T and a reference segment holding k T have arrived (any order); the
-  law then has knot 0 only (the device evaluates it at age 0) and the step is bit-identical to
-  the in-process loop.  A repeated sample is answered with the command already computed.
-* real time: one step per joint_states arrival with the newest contact; a stalled controller
-  costs nothing while its last law is valid.
-
-Faults: ``estop`` true, no reference for the sample's time, a missing or stale ground contact,
-a malformed or non-finite input -> a command with ``mode`` MODE_FAULT and no law: the device
-goes passive (stiffness and feed-forward ramp to zero, damping stays, the brake only where it
-already holds), ``fault_code``/``fault_reason`` in ``controller_state``.  A joint state older
-than ``params.controller.max_state_age_s`` (the controller woke from a stall) is not answered:
-the device keeps evaluating the last law.  The fault clears when valid input returns.
-
-Parameters: the model's :class:`~csea_ros.model.params.SystemParams` under ``params.``
-(validated by the model at start and on every change).  Runtime-settable: the gains of both
-swing states, friction compensation, the FSM triggers and the age limit; everything else is
-read-only.  A change keeps the FSM state and the filter states.
-
-Topics (relative): subscribes ``joint_states``, ``ground_contact`` (lockstep: reliable keep-last
-5000; real time: best-effort keep-last-1), ``reference_trajectory`` (reliable) and ``estop``;
-publishes ``actuator_command``, ``controller_state`` and ``reference`` (the sample used; in real
-time at 100 Hz), reliable keep-last 1000 (lockstep 5000), stamped with the stamp of the
-joint-state sample they answer.
+Topics, QoS, faults and safe state, parameters: ``docs/nodes/impedance_controller.md``.
 """
 from __future__ import annotations
 
@@ -91,6 +61,7 @@ REFERENCE_ECHO_NS = 10_000_000  # real time: the sample used goes out at 100 Hz
 
 
 def runtime_settable(name: str) -> bool:
+    """Whether the parameter ``name`` may be changed while the node runs."""
     return name in _SETTABLE or name.startswith(_SETTABLE_PREFIXES)
 
 
@@ -117,6 +88,7 @@ def format_status(t_ns: int, fsm_state: int, knee_error_max_rad: float,
 
 
 class ImpedanceControllerNode(Node):
+    """The ``impedance_controller`` node (``docs/nodes/impedance_controller.md``)."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.realtime_priority = declare_realtime_priority(self)
@@ -404,7 +376,8 @@ class ImpedanceControllerNode(Node):
         self.last_brake = cmd.brake_engage
 
     def _publish_safe(self, t_ns: int, code: int, reason: str, _unused: Any) -> None:
-        """A command without a law: the device goes passive (see the module docstring)."""
+        """A command without a law: the device goes passive (``docs/nodes/impedance_controller.md``,
+        "Faults and safe state")."""
         brake = {'release': False, 'engage': True, 'hold': self.last_brake}[self.fault_brake]
         cmd = self._cmd_msg
         clear_law(cmd)
@@ -441,6 +414,7 @@ class ImpedanceControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``impedance_controller`` executable; returns the exit status."""
     return main_for(ImpedanceControllerNode, NODE_NAME, __doc__, args)
 
 

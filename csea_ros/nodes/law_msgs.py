@@ -82,6 +82,7 @@ def _doubles(values: np.ndarray) -> array.array:
 
 
 def segment_message(seg: ReferenceSegment) -> KneeReferenceTrajectory:
+    """The KneeReferenceTrajectory message of a reference segment."""
     msg = KneeReferenceTrajectory()
     set_stamp(msg.header.stamp, seg.start_ns)
     msg.sample_period_s = seg.spacing_ns * 1e-9

@@ -1,23 +1,10 @@
-"""``recorder``: record ROS 2 topics as raw CDR into a crash-safe MCAP file.
-
-Thin rclpy shell around :class:`csea_ros.recording.mcap_recorder.McapRecorder`::
+"""``recorder``: record ROS 2 topics as raw CDR into a crash-safe MCAP file; an rclpy shell around
+:class:`csea_ros.recording.mcap_recorder.McapRecorder`.
 
     python -m csea_ros.nodes.recorder_node --ros-args -p output_path:=run.mcap \\
         -p topics:='[joint_states, estop]' -p metadata_json:='{"scenario": "thesis_sim"}'
 
-Type of each topic, first match wins: the ``types`` parameter (parallel to ``topics``), the ROS
-graph (``get_topic_names_and_types``, waiting at most ``discovery_timeout_s``), then the documented
-type of one of our own topic names (:data:`KNOWN_TYPES`, so the recorder can start before the
-nodes it records). Every type is resolved (schema text and Python class) before the output file is
-created: an unknown or unresolvable type exits with status 2 and writes nothing.
-SIGINT / SIGTERM close the file properly (summary, footer) and exit 0.
-
-Progress (``progress_period_s``, default 0.05 s of wall time; 0 = off): when ``/clock`` is
-recorded, ``~/progress`` (rosgraph_msgs/Clock, reliable keep-last 1) carries the sim time of the
-newest ``/clock`` written, i.e. how far the file has got.  The lockstep ``sim_plant`` waits when
-it runs more than ``max_recorder_lag_s`` ahead of it: the reader histories (``qos_depth``) can
-then never overflow, however long the run (without it a long lockstep run outran the recorder
-and lost samples).
+How topic types are found, shutdown, progress and back-pressure: ``docs/nodes/recorder.md``.
 """
 from __future__ import annotations
 

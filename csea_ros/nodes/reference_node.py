@@ -1,27 +1,10 @@
-"""``reference``: the knee / actuator reference of a scenario as trajectory segments that reach
-ahead (csea_msgs/KneeReferenceTrajectory on ``reference_trajectory``).
+"""``reference``: the scenario's knee and actuator reference (Eq 6.24) as trajectory segments
+that reach ahead, on ``reference_trajectory``, around
+:meth:`csea_ros.model.scenario.Scenario.build_reference` and :mod:`csea_ros.model.trajectory`.
 
     ros2 run csea_ros reference --ros-args --params-file config/nodes/reference.yaml
 
-Thin wrapper of :meth:`csea_ros.model.scenario.Scenario.build_reference` (the Fourier gait
-reference scaled by body mass and cycle time, section 4.1; sine / scaled gait / hold, section
-7.1; the pendulum's own torque, section 7.5; theta_a,d = theta_ext,d + tau_ext,d / k_s, Eq 6.24,
-with analytic derivatives) and :mod:`csea_ros.model.trajectory`: the controller samples the
-newest segment every period, so the reference is off the hard real-time path and an outage
-shorter than the horizon changes nothing.
-
-* lockstep (``lockstep`` true): on ``/clock`` tick k one segment with the new samples up to
-  k + 2 n (n = ``clock_period_s`` / T), at spacing T on the control grid, each evaluated at
-  exactly j T: bit-identical to the in-process loop.
-* real time: a wall-clock timer at ``realtime_rate_hz`` (50 Hz) publishes a segment from now
-  (on the knot grid of ``params.controller.reference_knot_spacing_s``) reaching
-  ``params.controller.reference_horizon_s`` ahead; time 0 of the reference is the stamp of the
-  first ``joint_states`` sample (the start of the plant), before that nothing is published.
-
-Runtime-settable (validated by the model; the trajectory is rebuilt, time keeps running):
-``reference.cycle_period_s``, ``reference.subject_mass_kg``, ``reference.amplitude_rad``,
-``reference.frequency_hz``, ``reference.hold_angle_rad``; a change reaches the controller with
-the next segment.  QoS: reliable keep-last 100 (lockstep 5000).
+Lockstep and real-time behaviour, runtime-settable parameters, QoS: ``docs/nodes/reference.md``.
 """
 from __future__ import annotations
 
@@ -66,6 +49,7 @@ RUNTIME_SETTABLE = {'reference.cycle_period_s', 'reference.subject_mass_kg',
 
 
 class ReferenceNode(Node):
+    """The ``reference`` node (``docs/nodes/reference.md``)."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.realtime_priority = declare_realtime_priority(self)
@@ -175,6 +159,7 @@ class ReferenceNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``reference`` executable; returns the exit status."""
     return main_for(ReferenceNode, NODE_NAME, __doc__, args)
 
 

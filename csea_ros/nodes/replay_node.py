@@ -1,28 +1,10 @@
-"""replay: publish a recorded MCAP run back onto its topics with the original timing
-(``ros2 run csea_ros replay``), so that other nodes (a new ``gait_phase`` detector, a controller
-in a test) can run against old data.
+"""``replay``: publish a recorded MCAP run back onto its topics with the original timing, as the
+raw CDR bytes it was recorded with (reading: :mod:`csea_ros.analysis.bag`).
 
     replay --ros-args -p path:=run.mcap [-p rate:=2.0] [-p loop:=true]
            [-p topics:='[joint_states, ground_contact]'] [-p start_offset_s:=5.0]
-           [-p wait_for_subscribers_s:=5.0] [-r __ns:=/knee]
 
-Every message is published as the raw CDR bytes it was recorded with (``Publisher.publish``
-accepts serialized bytes), on a publisher of the recorded type (imported from the installed
-message package: ``sensor_msgs/msg/JointState`` -> ``sensor_msgs.msg.JointState``); nothing is
-decoded or re-encoded, so the subscribers see exactly what the recorder received, header stamps
-included.  Timing: message i is due at start + (t_i - t_first) / rate on the steady clock, with
-t the recorder's log time (the recorded sim time of a lockstep run); a 1 ms timer publishes what
-is due; at the end the node logs its lateness against the schedule (median, p99, max).
-Topic names are published relative to the node's namespace (``/joint_states`` ->
-``joint_states``), except ``/clock``, so ``__ns`` and remapping work; topics whose type is not
-installed are skipped with a warning.
-
-Parameters (``ros2 param describe`` shows each): ``path`` (read-only), ``rate`` (> 0, may be
-changed while playing: the schedule is re-anchored at the current message), ``loop``,
-``topics`` (empty: all; names with or without the leading slash), ``start_offset_s`` (skip the
-first seconds of the recording), ``wait_for_subscribers_s`` (before starting, wait up to this
-long until every publisher has a subscriber), ``qos_depth``.  SIGINT/SIGTERM stop it cleanly
-(exit 0); a bad file or parameter exits 2 with the reason.
+Timing, namespaces, parameters and exit status: ``docs/nodes/replay.md``.
 """
 from __future__ import annotations
 
@@ -95,6 +77,7 @@ class Schedule:
 
 
 class ReplayNode(Node):
+    """The ``replay`` node (``docs/nodes/replay.md``)."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         d = ParameterDescriptor
@@ -243,6 +226,7 @@ class ReplayNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``replay`` executable; returns the exit status."""
     from .common import main_for
     return main_for(ReplayNode, NODE_NAME, __doc__, args)
 

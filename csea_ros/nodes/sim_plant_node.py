@@ -1,68 +1,11 @@
-"""``sim_plant``: the simulated test bench / orthosis (stands in for ``hardware_bridge``).
+"""``sim_plant``: the simulated test bench or orthosis, behind the topics of ``hardware_bridge``,
+around :func:`csea_ros.model.simulation.prepare_run` (the plant, sensors and load of the
+in-process ``simulate``, so a lockstep run reproduces it exactly).
 
     ros2 run csea_ros sim_plant --ros-args --params-file config/nodes/sim_plant.yaml
 
-Thin wrapper of :func:`csea_ros.model.simulation.prepare_run`: the same
-:class:`~csea_ros.model.plant.Plant` (Eq 4.10 / Eq 6.2, brake Eq 5.1), the same
-:class:`~csea_ros.model.plant.Sensors` and the same load, disturbance and ground-contact
-samples as the in-process ``simulate``, so a lockstep run reproduces it exactly.
-
-Clock modes (``clock_mode``, read-only):
-
-* ``lockstep``: the plant owns the time.  For step k it publishes the sample k
-  (``ground_contact``, ``joint_states``, then ``/clock`` = k T when k T is on the
-  ``clock_period_s`` grid (10 ms), then ``imu`` at ``imu_rate_hz`` on the stamp grid (or
-  each new sample of the scenario's modelled IMU), ``sim/ground_truth``, all stamped k T: the
-  controller's inputs go out first; the rates are the devices' and keep the 1 kHz traffic to
-  what the loop needs),
-  and advances one control period only when the ``actuator_command`` stamped k T has arrived.
-  Deterministic: same parameters and seed, same messages.  Before step 0 it waits until every
-  condition of ``wait_for`` holds (its own endpoints' matched counts and the other nodes' ready
-  markers, :class:`~csea_ros.nodes.common.ReadyMarker`) plus ``start_settle_s``; a step whose
-  command does not come within ``resend_after_s`` (wall time) is published again (a lost
-  sample; the controller answers a repeated sample with the command it already computed).
-  After the last step it publishes ``/clock`` = duration and exits 0 (after ``linger_s``).
-  While a recorder publishes its progress (``recorder/progress``, the sim time it has
-  written) the plant does not run more than ``max_recorder_lag_s`` (1 s) ahead of it: the
-  recorder's reliable keep-last queues could otherwise overflow in a long run.
-* both modes: the command is a law (csea_msgs/ActuatorCommand), evaluated here every period
-  with the same function the in-process loop and the controller use.
-* ``realtime``: a loop thread at the control rate on the monotonic clock (stand-in for
-  hardware; absolute deadlines, no burst after a stall), started once
-  ``wait_for`` holds (like lockstep).  Each tick advances the plant by the wall time since the
-  previous tick (:class:`~csea_ros.hardware.plant_shaft.PlantShaft` with a clock, in period-sized
-  chunks, a gap capped at 50 ms: a late tick holds the command longer, as on the bench, and
-  the plant keeps time with the reference) with the torque of the last tick; then it measures,
-  publishes and evaluates the newest command's law on that measurement at its age
-  (:class:`~csea_ros.model.device_law.LawEvaluator`): past the law's horizon, or after a
-  command without a law or a malformed one, the plant goes passive (stiffness and feed-forward
-  ramp out, damping stays; the brake locks only near its setpoint and slow, and a brake that
-  holds stays while the last plan said stance).  Stamps are the node's clock.  ``imu``
-  goes out at ``imu_rate_hz`` (50 Hz, the Razor's rate) and ``ground_contact`` when it
-  changes plus every ``realtime_contact_heartbeat_s`` (the controller bounds the contact's age
-  by its ``max_contact_age_s``).  Timing figures (period jitter, missed periods,
-  sensor-to-command latency = command arrival minus the stamp of the state it answers) are
-  written to ``stats_path`` at exit (lockstep: loop wall time and real-time factor).
-
-Topics (relative names; QoS reliable keep-last 1000 (REALTIME_DEPTH: a lagging recorder must not
-block the loop's publish), lockstep 5000 (LOCKSTEP_DEPTH): the recorder
-and lockstep need every sample, a real-time consumer subscribes best-effort keep-last-1 and
-gets the newest):
-
-* ``joint_states`` (sensor_msgs/JointState): joints ``knee`` and ``actuator``; position (rad) and
-  velocity (rad/s) as MEASURED by ``Sensors`` (encoder quantisation / ripple, IMU rate and noise;
-  knee velocity = the IMU gyro rate, modelled ideal); effort (N m): knee = spring torque on the leg
-  k_s (theta_a - theta_ext) from the measured angles, actuator = motor torque applied at the gear
-  output (see :mod:`csea_ros.model.plant_io`).
-* ``imu`` (sensor_msgs/Imu, frame ``knee``): orientation = rotation by the measured knee (shank)
-  angle about the joint axis +y (REP 103, y left: flexion positive), angular_velocity.y = knee
-  velocity; no linear acceleration (covariance[0] = -1).
-* ``ground_contact`` (csea_msgs/GroundContact): contact of the scenario (gait data GRF or stance
-  fraction); vertical force not modelled (0).
-* ``sim/ground_truth`` (std_msgs/Float64MultiArray): the true state, fields named in
-  ``layout.dim[0].label`` (:data:`GROUND_TRUTH_FIELDS`); published when ``publish_ground_truth``.
-* ``/clock`` (rosgraph_msgs/Clock), lockstep only.
-* subscribes ``actuator_command`` (csea_msgs/ActuatorCommand, reliable keep-last 100).
+Clock modes (lockstep, real time), topics and QoS, the passive fallback:
+``docs/nodes/sim_plant.md``.
 """
 from __future__ import annotations
 
@@ -123,6 +66,7 @@ def _desc(text: str, kind: int, read_only: bool = True) -> ParameterDescriptor:
 
 
 class SimPlantNode(Node):
+    """The ``sim_plant`` node (``docs/nodes/sim_plant.md``)."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.realtime_priority = declare_realtime_priority(self)
@@ -265,6 +209,7 @@ class SimPlantNode(Node):
         return prepare_run(scenario_from_values(values, self.params_specs(values)))
 
     def params_specs(self, _values: dict[str, Any]) -> list:
+        """The node's model parameters: system, reference and run settings."""
         return system_specs() + reference_specs() + run_specs()
 
     # -- publishing ---------------------------------------------------------------------------
@@ -506,6 +451,7 @@ class SimPlantNode(Node):
         self.k += 1
 
     def close(self) -> None:
+        """Stop the real-time loop and write the timing figures to ``stats_path``."""
         self._rt_stop = True
         if self._rt_thread is not None and self._rt_thread.is_alive():
             self._rt_thread.join(timeout=2.0)
@@ -526,6 +472,7 @@ class SimPlantNode(Node):
 def main(args: list[str] | None = None) -> int:
     # real time: the loop thread and the executor thread hand the GIL over; a shorter switch
     # interval than the default 5 ms keeps a tick from waiting for a callback (as in the bridge)
+    """Entry point of the ``sim_plant`` executable; returns the exit status."""
     sys.setswitchinterval(0.0005)
     return main_for(SimPlantNode, NODE_NAME, __doc__, args)
 

@@ -72,10 +72,13 @@ class InputAge:
         self.stalled_s = 0.0  # all stall time seen (diagnostics)
 
     def arrived(self, now: float) -> None:
+        """Note that the input arrived at ``now`` (monotonic seconds)."""
         with self._lock:
             self._arrival, self._credit_s = now, 0.0
 
     def loop_tick(self, now: float) -> None:
+        """Note a loop tick at ``now``; a gap since the last tick longer than the stall limit is
+        the loop's own stall, and its part after the latest arrival is taken off the age."""
         with self._lock:
             last, self._last_tick = self._last_tick, now
             if last is None or now - last <= self.stall_after_s:
