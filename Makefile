@@ -61,6 +61,7 @@ test: venv browser
 
 lint: venv
 	$(VENV)/bin/ruff check csea_ros test benchmarks
+	$(PY) -m mypy
 
 bench: venv
 	$(PY) benchmarks/run_all.py

@@ -793,7 +793,7 @@ def read_run(path: str | os.PathLike[str], topics: Iterable[str] | None = None,
         size = os.fstat(fh.fileno()).st_size
         if size < len(_MAGIC):
             raise McapFormatError(f'{path} is not an MCAP file ({size} bytes)')
-        scanner.scan(fh, size)  # type: ignore[arg-type]
+        scanner.scan(fh, size)
 
     if scanner.truncated or scanner.problems:
         warnings.warn(f'{path}: ' + '; '.join(scanner.problems) + ' -- read what was readable',

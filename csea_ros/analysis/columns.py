@@ -102,8 +102,8 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
         # real time: contact comes on change plus a heartbeat: the newest at or before the row
         gc_st = stamps('ground_contact')
         order_gc = np.argsort(gc_st, kind='stable')
-        j = np.searchsorted(gc_st[order_gc], np.array(rows, dtype=np.int64), side='right') - 1
-        cols['ground_contact'] = np.where(j >= 0, contact[order_gc[np.maximum(j, 0)]], np.nan)
+        jc = np.searchsorted(gc_st[order_gc], np.array(rows, dtype=np.int64), side='right') - 1
+        cols['ground_contact'] = np.where(jc >= 0, contact[order_gc[np.maximum(jc, 0)]], np.nan)
     else:
         cols['ground_contact'] = np.array([contact[gc_idx[r]] if r in gc_idx else np.nan
                                            for r in rows])

@@ -385,7 +385,7 @@ def fit_friction(velocity: np.ndarray, friction_torque_nm: np.ndarray, *,
     beta_max = 1.0 / min_speed_rad_per_s
     upper = np.array([np.inf, np.inf, np.inf, beta_max, beta_max])
     x0[3:] = np.minimum(x0[3:], 0.5 * beta_max)
-    best = None
+    best: Any = None  # scipy's OptimizeResult of the lowest cost
     for scale in (1.0, 0.3, 1.9):  # a few starts: Eq 7.3 has flat directions on short ranges
         start = x0.copy()
         start[3:] = np.minimum(start[3:] * scale, 0.99 * beta_max)

@@ -126,7 +126,7 @@ def stream_windows(path: str | os.PathLike[str], handle: Callable[[Run, int, int
         size = os.fstat(fh.fileno()).st_size
         if size < len(bag._MAGIC):
             raise bag.McapFormatError(f'{p} is not an MCAP file ({size} bytes)')
-        scanner.scan(fh, size)  # type: ignore[arg-type]
+        scanner.scan(fh, size)
     if state['start'] is not None:
         emit(None)
     if scanner.truncated or scanner.problems:
@@ -195,10 +195,10 @@ def stream_columns(path: str | os.PathLike[str], scenario: Any, *,
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-    parts = [x for x in parts if x is not None and x['t_s'].size]
-    if not parts:
+    done = [x for x in parts if x is not None and x['t_s'].size]
+    if not done:
         raise ValueError('no complete control step in the recording')
-    cols = {k: np.concatenate([x[k] for x in parts]) for k in parts[0]}
+    cols = {k: np.concatenate([x[k] for x in done]) for k in done[0]}
     order = np.argsort(cols['t_s'], kind='stable')
     t = cols['t_s'][order]
     first = np.concatenate([[True], np.diff(t) > 0])  # a row in two windows: keep one

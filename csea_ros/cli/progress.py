@@ -137,7 +137,9 @@ class RunProgress:
         if self.quiet:
             return
         if self._bar is not None:
-            self._bar.n = min(round(self.status.sim_s, 3), self._bar.total)
+            total = self._bar.total
+            sim_s = round(self.status.sim_s, 3)
+            self._bar.n = sim_s if total is None else min(sim_s, total)
             self._bar.set_description_str(self.line(), refresh=False)
             self._bar.refresh()
         elif time.monotonic() >= self._next_plain:

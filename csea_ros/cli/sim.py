@@ -69,6 +69,8 @@ def _with_document_sets(base: Scenario, fresh: Scenario, value: float) -> Scenar
     import copy
 
     from ..model.scenario import apply_set, scenario_from_document
+    if base.sweep_key is None:
+        raise ValueError(f'scenario {base.name} has no sweep')
     doc = copy.deepcopy(base.document)
     apply_set(doc, base.sweep_key, value)
     return scenario_from_document(doc, Path(base.name))

@@ -114,7 +114,8 @@ class StudyConfig:
         return self._range(self.gear_grid)
 
 
-def gait_characteristics(gait: DesignGait, cycle_period_s: float) -> dict[str, float]:
+def gait_characteristics(gait: DesignGait, cycle_period_s: float
+                         ) -> dict[str, float | list[float]]:
     """Table 4.1 of a gait (per kg; velocity at ``cycle_period_s``)."""
     c = sample_cycle(gait.model, cycle_period_s, 1.0, 2000)
     p = c.torque[0] * c.knee[1]

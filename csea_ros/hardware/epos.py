@@ -63,6 +63,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import can
 import canopen
@@ -463,7 +464,7 @@ class EposDriver:
         if self.network is not None:
             return
         cfg = self.config
-        kwargs: dict[str, object] = {'interface': cfg.interface, 'channel': cfg.channel}
+        kwargs: dict[str, Any] = {'interface': cfg.interface, 'channel': cfg.channel}
         if cfg.interface != 'virtual':
             kwargs['bitrate'] = cfg.bitrate
         budget = cfg.feedback_budget

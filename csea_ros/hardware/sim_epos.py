@@ -386,7 +386,7 @@ class SimEpos:
         """Produce heartbeats again after :meth:`stop_heartbeat` (period from 0x1017)."""
         self._heartbeat_stopped = False
         if self.node is not None:
-            period_ms = int(self.node.sdo[eod.PRODUCER_HEARTBEAT].raw)
+            period_ms = self._data(eod.PRODUCER_HEARTBEAT, 0)
             if period_ms > 0:
                 self.node.nmt.start_heartbeat(period_ms)
 
@@ -415,14 +415,18 @@ class SimEpos:
 
     def _limit_ma(self) -> int:
         assert self.node is not None
-        return int(self.node.sdo[eod.MOTOR_DATA][eod.MOTOR_OUTPUT_CURRENT_LIMIT_SUB].raw)
+        return self._data(eod.MOTOR_DATA, eod.MOTOR_OUTPUT_CURRENT_LIMIT_SUB)
 
     def _data(self, index: int, subindex: int) -> int:
         assert self.node is not None
+        return self._decode(index, subindex, self.node.get_data(index, subindex))
+
+    def _decode(self, index: int, subindex: int, data: bytes) -> int:
+        # every object of the project's dictionary is an integer (epos_od.build_epos_od)
         var = self.object_dictionary[index]
         if not isinstance(var, canopen.objectdictionary.ODVariable):
             var = var[subindex]
-        return var.decode_raw(self.node.get_data(index, subindex))
+        return int(var.decode_raw(data))
 
     def _send_emcy(self, code: int, register: int) -> None:
         self.emcys_sent.append(code)
@@ -559,10 +563,7 @@ class SimEpos:
                 raise SdoAbortedError(self._sdo_aborts[(index, subindex)])
             if index == eod.CONSUMER_HEARTBEAT and not self.firmware.heartbeat_consumer:
                 raise SdoAbortedError(0x06020000)  # the object exists from 2030h
-            var = self.object_dictionary[index]
-            if not isinstance(var, canopen.objectdictionary.ODVariable):
-                var = var[subindex]
-            value = var.decode_raw(bytes(data))
+            value = self._decode(index, subindex, bytes(data))
             key = (index, subindex)
             if key in _DISABLED_ONLY:
                 if self._state in (DriveState.OPERATION_ENABLED, DriveState.QUICK_STOP_ACTIVE):

@@ -25,7 +25,7 @@ from .device_law import DeviceLaw, evaluate_law, law_setpoint
 from .filters import LowPass
 from .friction import friction_magnitude, friction_torque
 from .fsm import BrakeStateMachine, FsmState
-from .params import StateGains, SystemParams
+from .params import ParameterError, StateGains, SystemParams
 
 if TYPE_CHECKING:
     from .trajectory import GridSamples
@@ -94,6 +94,8 @@ def resolve_gains(gains: StateGains, actuator_inertia: float, factor: float = 1.
         # The ratio refers to the nominal gains; the error factor then scales d_d like the rest.
         nominal = critical_damping(gains.inertia_ratio * actuator_inertia,
                                    gains.stiffness_nm_per_rad)
+        if gains.damping_ratio is None:
+            raise ParameterError('swing gains: set damping_ratio or damping_nm_s_per_rad')
         d_d = gains.damping_ratio * nominal * factor
     return ResolvedGains(inertia_d, k_d, d_d)
 

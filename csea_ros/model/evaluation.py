@@ -109,8 +109,8 @@ def evaluate(cols: Mapping[str, np.ndarray], params: SystemParams, *,
         fig = {'cycle': c, 'start_s': float(t[ci[0]]), **fig}
         per_cycle.append(fig)
     if per_cycle:
-        energy_per_cycle = {k: float(np.mean([p['energy_j'][k] for p in per_cycle]))
-                            for k in overall['energy_j']}
+        energy_per_cycle: dict[str, float | None] = {
+            k: float(np.mean([p['energy_j'][k] for p in per_cycle])) for k in overall['energy_j']}
     else:
         energy_per_cycle = {k: None for k in overall['energy_j']}
     knee_all = overall['knee_error_max_deg']['all']

@@ -14,9 +14,12 @@ import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 import yaml
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 
 class ParameterError(ValueError):
@@ -416,12 +419,12 @@ class SystemParams:
 # ---------------------------------------------------------------------------------------------
 # Strict construction from nested mappings (YAML).
 
-T = TypeVar('T')
+T = TypeVar('T', bound='DataclassInstance')
 
 
 def _convert(key: str, tp: Any, value: Any) -> Any:
     origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return from_mapping(tp, value, key)
     if origin is Literal:
         if value not in typing.get_args(tp):

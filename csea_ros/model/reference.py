@@ -18,7 +18,8 @@ from .gait import GaitModel
 
 
 class KneeTrajectory(Protocol):
-    periodic: bool
+    @property
+    def periodic(self) -> bool: ...
 
     def period_s(self) -> float: ...
 
@@ -178,8 +179,8 @@ class ReferenceSamples:
 
 @dataclass(frozen=True)
 class Reference:
-    trajectory: GaitTrajectory | SineTrajectory | HoldTrajectory
-    torque_model: GaitTorque | PendulumTorque | ZeroTorque
+    trajectory: KneeTrajectory
+    torque_model: TorqueModel
     stiffness_nm_per_rad: float  # k_s used in Eq 6.24 (the controller's model value)
 
     def __post_init__(self) -> None:

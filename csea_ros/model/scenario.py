@@ -30,10 +30,12 @@ from .reference import (
     GaitTorque,
     GaitTrajectory,
     HoldTrajectory,
+    KneeTrajectory,
     LockedStanceReference,
     PendulumTorque,
     Reference,
     SineTrajectory,
+    TorqueModel,
     ZeroTorque,
 )
 
@@ -185,6 +187,8 @@ class Scenario:
     def run_duration_s(self) -> float:
         if self.duration_s is not None:
             return self.duration_s
+        if self.cycles is None:
+            raise ParameterError(f'scenario {self.name}: give cycles or duration_s')
         period = self.build_reference(None).trajectory.period_s()
         return float(self.cycles) * period
 
@@ -192,13 +196,20 @@ class Scenario:
         r = self.reference
         p = self.params
         k_model = p.actuator.stiffness_nm_per_rad * p.controller.parameter_error_factor
-        if r.trajectory == 'gait' or r.torque == 'gait':
-            gait = gait or load_gait_model(config_dir() / 'gait' / 'fukuchi2018_fourier.yaml')
+        loaded = gait
+
+        def gait_model() -> GaitModel:  # the shipped gait data, loaded only where it is used
+            nonlocal loaded
+            if loaded is None:
+                loaded = load_gait_model(config_dir() / 'gait' / 'fukuchi2018_fourier.yaml')
+            return loaded
+
         if r.stance_lock_fraction is not None:
-            return LockedStanceReference(gait, r.cycle_period_s, r.subject_mass_kg, k_model,
-                                         r.stance_lock_fraction)
+            return LockedStanceReference(gait_model(), r.cycle_period_s, r.subject_mass_kg,
+                                         k_model, r.stance_lock_fraction)
+        traj: KneeTrajectory
         if r.trajectory == 'gait':
-            traj = GaitTrajectory(gait, r.cycle_period_s, r.max_angle_rad)
+            traj = GaitTrajectory(gait_model(), r.cycle_period_s, r.max_angle_rad)
         elif r.trajectory == 'sine':
             traj = SineTrajectory(r.amplitude_rad, r.frequency_hz)
         elif r.trajectory == 'staircase':
@@ -207,8 +218,9 @@ class Scenario:
             traj = VelocityRampTrajectory(r.ramp_peak_velocity_rad_per_s, r.ramp_duration_s)
         else:
             traj = HoldTrajectory(r.hold_angle_rad)
+        torque: TorqueModel
         if r.torque == 'gait':
-            torque = GaitTorque(gait, r.cycle_period_s, r.subject_mass_kg)
+            torque = GaitTorque(gait_model(), r.cycle_period_s, r.subject_mass_kg)
         elif r.torque == 'pendulum':
             if p.load.kind != 'pendulum':
                 raise ParameterError("reference.torque: 'pendulum' needs load.kind: pendulum")

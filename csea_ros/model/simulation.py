@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -150,8 +151,10 @@ def prepare_run(scenario: Scenario, gait: GaitModel | None = None,
     t = np.arange(steps + 1) * period
     reference = scenario.build_reference(gait)
     if scenario.reference.trajectory == 'gait' or scenario.reference.torque == 'gait':
-        gait = reference.trajectory.model if hasattr(reference.trajectory, 'model') else \
-            reference.torque_model.model  # type: ignore[union-attr]
+        # the gait model build_reference used (loaded there when none was given)
+        holder: Any = reference.trajectory if hasattr(reference.trajectory, 'model') else \
+            reference.torque_model
+        gait = holder.model
     ref = reference.evaluate(t)
     rng = np.random.default_rng(scenario.seed)
     load, dist = load_torques(scenario, ref, t, rng)

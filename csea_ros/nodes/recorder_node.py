@@ -195,6 +195,8 @@ class RecorderNode(Node):
             + ', '.join(f'{n} [{t}]' for n, t in type_of.items()))
 
     def _publish_progress(self) -> None:
+        if self._pub_progress is None:  # progress_period_s 0: no progress topic
+            return
         msg = self._progress_msg
         msg.clock.sec, msg.clock.nanosec = divmod(self._sim_ns, 1_000_000_000)
         self._pub_progress.publish(msg)

@@ -57,8 +57,8 @@ class Schedule:
 
     def __init__(self, run: Run, topics: list[str], start_offset_s: float) -> None:
         times, which, index = [], [], []
-        for k, t in enumerate(topics):
-            lt = run.data[t].log_time_ns
+        for k, topic in enumerate(topics):
+            lt = run.data[topic].log_time_ns
             times.append(lt)
             which.append(np.full(lt.size, k, dtype=np.int32))
             index.append(np.arange(lt.size, dtype=np.int64))
