@@ -1,6 +1,6 @@
 """Parameter sets of the CSEA knee, as frozen dataclasses validated once at load time.
 
-Every number has its source in the thesis (``../shared/spec/csea_thesis.txt``); the YAML files in
+Every number has its source in the thesis (cited in ``docs/thesis.md``); the YAML files in
 ``config/params/`` repeat the sources next to the values.  Loading is strict: an unknown key, a
 missing key without default, a non-finite value or a value outside its physical range raises
 :class:`ParameterError` naming the dotted key, so a typo never silently falls back to a default.
@@ -14,9 +14,12 @@ import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 import yaml
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 
 class ParameterError(ValueError):
@@ -137,7 +140,7 @@ class BrakeParams:
     """Electromagnetic brake KEB Combinorm 02.02.120 (section 5.4, Eq 5.1).
 
     The specimen's brake is energised = locked: it RELEASES on power loss (see
-    ``../shared/notes/hardware-facts.md``).  The datasheet's rise time is not public, so the
+    ``docs/hardware.md``).  The datasheet's rise time is not public, so the
     first-order time constant t_12 of Eq 5.1 is a parameter (5 ms assumed).
     """
 
@@ -489,12 +492,12 @@ class SystemParams:
 # ---------------------------------------------------------------------------------------------
 # Strict construction from nested mappings (YAML).
 
-T = TypeVar('T')
+T = TypeVar('T', bound='DataclassInstance')
 
 
 def _convert(key: str, tp: Any, value: Any) -> Any:
     origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return from_mapping(tp, value, key)
     if origin is Literal:
         if value not in typing.get_args(tp):

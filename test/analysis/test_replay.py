@@ -62,12 +62,12 @@ class Listener:
     def __init__(self, domain: int, topics: dict[str, str]) -> None:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from csea_ros.analysis.replay_node import message_class
+        from csea_ros.nodes.replay_node import message_class
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain)
         self.node = rclpy.create_node(f'listener_{domain}', context=self.ctx)
-        try:  # the events executor keeps up with 1 kHz streams in Python (see the notes)
+        try:  # the events executor keeps up with 1 kHz streams in Python (docs/ros2-from-pypi.md)
             from rclpy.experimental import EventsExecutor
             self.executor = EventsExecutor(context=self.ctx)
         except ImportError:
@@ -122,7 +122,7 @@ def test_replay_into_a_subscriber_keeps_count_order_bytes_and_timing(sine_mcap,
     lst = listener_factory(domain, {'joint_states': 'sensor_msgs/msg/JointState',
                                     'reference': 'csea_msgs/msg/KneeReference'})
     rate = 1.0
-    proc = _start('csea_ros.analysis.replay_node', domain, '-p', f'path:={sine_mcap}',
+    proc = _start('csea_ros.nodes.replay_node', domain, '-p', f'path:={sine_mcap}',
                   '-p', f'rate:={rate}', '-p', 'topics:=[joint_states]',
                   '-p', 'wait_for_subscribers_s:=20.0')
     try:
@@ -149,7 +149,7 @@ def test_replay_into_a_subscriber_keeps_count_order_bytes_and_timing(sine_mcap,
     dev = (arrival - arrival[0]) - expected
     span = expected[-1]
     # Tolerances: the replay's own 1 ms tick, plus DDS and the Python listener on 2 shared cores
-    # (the notes measured p99 1.2 ms, max 4 ms for a 1 kHz timer on an idle machine; under the
+    # (docs/ros2-from-pypi.md: p99 1.2 ms, max 4 ms for a 1 kHz timer on an idle machine; under the
     # load of a parallel test suite bursts of 50-150 ms were seen here, hence no bound on the
     # tail: the typical error and the absence of drift are what the replay controls).
     err = np.abs(dev - np.median(dev))
@@ -166,7 +166,7 @@ def test_start_offset_loop_and_sigterm(sine_mcap, listener_factory) -> None:
     n = run.message_count('joint_states')
     domain = _domain()
     lst = listener_factory(domain, {'joint_states': 'sensor_msgs/msg/JointState'})
-    proc = _start('csea_ros.analysis.replay_node', domain, '-p', f'path:={sine_mcap}',
+    proc = _start('csea_ros.nodes.replay_node', domain, '-p', f'path:={sine_mcap}',
                   '-p', 'rate:=20.0', '-p', 'loop:=true', '-p', 'start_offset_s:=4.0',
                   '-p', 'topics:=[/joint_states]', '-p', 'wait_for_subscribers_s:=20.0')
     try:
@@ -197,7 +197,7 @@ def test_bad_input_exits_2_with_a_reason(tmp_path) -> None:
     domain = _domain()
     for args in (['-p', f'path:={tmp_path / "none.mcap"}'], ['-p', f'path:={junk}'], [],
                  ['-p', f'path:={junk}', '-p', 'rate:=-1.0']):
-        proc = _start('csea_ros.analysis.replay_node', domain, *args)
+        proc = _start('csea_ros.nodes.replay_node', domain, *args)
         try:
             _out, err = proc.communicate(timeout=30)
         finally:
@@ -224,7 +224,7 @@ def test_gait_phase_node_on_replayed_data_reproduces_the_recorded_phase(gait_fsm
     replay = None
     try:
         assert lst.spin_until(lambda: lst.publishers('gait_phase') >= 1, 30.0), 'no gait_phase'
-        replay = _start('csea_ros.analysis.replay_node', domain, '-p', f'path:={gait_fsm_mcap}',
+        replay = _start('csea_ros.nodes.replay_node', domain, '-p', f'path:={gait_fsm_mcap}',
                         '-p', 'rate:=1.0', '-p', 'topics:=[joint_states, ground_contact]',
                         '-p', 'wait_for_subscribers_s:=20.0')
         ok = lst.spin_until(lambda: len(lst.got['gait_phase']) >= n, 90.0)

@@ -1,23 +1,10 @@
-"""``recorder``: record ROS 2 topics as raw CDR into a crash-safe MCAP file.
+"""``recorder``: record ROS 2 topics as raw CDR into a crash-safe MCAP file; an rclpy shell around
+:class:`csea_ros.recording.mcap_recorder.McapRecorder`.
 
-Thin rclpy shell around :class:`csea_ros.recording.mcap_recorder.McapRecorder`::
-
-    python -m csea_ros.recording.recorder_node --ros-args -p output_path:=run.mcap \\
+    python -m csea_ros.nodes.recorder_node --ros-args -p output_path:=run.mcap \\
         -p topics:='[joint_states, estop]' -p metadata_json:='{"scenario": "thesis_sim"}'
 
-Type of each topic, first match wins: the ``types`` parameter (parallel to ``topics``), the ROS
-graph (``get_topic_names_and_types``, waiting at most ``discovery_timeout_s``), then the documented
-type of one of our own topic names (:data:`KNOWN_TYPES`, so the recorder can start before the
-nodes it records). Every type is resolved (schema text and Python class) before the output file is
-created: an unknown or unresolvable type exits with status 2 and writes nothing.
-SIGINT / SIGTERM close the file properly (summary, footer) and exit 0.
-
-Progress (``progress_period_s``, default 0.05 s of wall time; 0 = off): when ``/clock`` is
-recorded, ``~/progress`` (rosgraph_msgs/Clock, reliable keep-last 1) carries the sim time of the
-newest ``/clock`` written, i.e. how far the file has got.  The lockstep ``sim_plant`` waits when
-it runs more than ``max_recorder_lag_s`` ahead of it: the reader histories (``qos_depth``) can
-then never overflow, however long the run (without it a long lockstep run outran the recorder
-and lost samples).
+How topic types are found, shutdown, progress and back-pressure: ``docs/nodes/recorder.md``.
 """
 from __future__ import annotations
 
@@ -38,21 +25,21 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from csea_ros.nodes.common import main_for
-from csea_ros.nodes.scheduling import declare_realtime_priority
-from csea_ros.recording.mcap_recorder import (
+from ..recording.mcap_recorder import (
     DEFAULT_CHUNK_SIZE,
     DEFAULT_MAX_CHUNK_INTERVAL_S,
     McapRecorder,
     RecorderError,
 )
-from csea_ros.recording.schemas import (
+from ..recording.schemas import (
     UnknownMessageTypeError,
     message_definition,
     normalize_type_name,
     split_type_name,
 )
-from csea_ros.recording.topics import TOPIC_TYPES
+from ..recording.topics import TOPIC_TYPES
+from .common import main_for
+from .scheduling import declare_realtime_priority
 
 __all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderConfigError', 'RecorderNode', 'main',
            'resolve_message_class']
@@ -208,6 +195,8 @@ class RecorderNode(Node):
             + ', '.join(f'{n} [{t}]' for n, t in type_of.items()))
 
     def _publish_progress(self) -> None:
+        if self._pub_progress is None:  # progress_period_s 0: no progress topic
+            return
         msg = self._progress_msg
         msg.clock.sec, msg.clock.nanosec = divmod(self._sim_ns, 1_000_000_000)
         self._pub_progress.publish(msg)
