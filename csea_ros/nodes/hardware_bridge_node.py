@@ -580,7 +580,7 @@ class HardwareBridgeNode(Node):
         self._tick_wall: list[int] = []
         self._missed = 0
         self._ticks = 0
-        self._last_fb = None
+        self._last_fb: Any = None
         self._last_est: ShankEstimate | None = None
         self._diag_next = 0.0
         self._diag_period = (0.0 if self.values['diagnostics_rate_hz'] == 0 else
@@ -694,7 +694,7 @@ class HardwareBridgeNode(Node):
                                  safe_state_policy=self.values['brake.safe_state_policy'],
                                  engage_delay_s=self.values['brake.engage_delay_s'])
         self.drive.connect()
-        assert self.drive.network is not None
+        assert self.drive.network is not None and self.drive.network.notifier is not None
         self.drive.network.notifier.add_listener(self.bus)
         self.brake.apply_safe_state()  # outputs written during bring-up: brake per policy
         try:

@@ -408,7 +408,7 @@ class ImpedanceControllerNode(Node):
         if so.passive:
             self._publish_safe(t_ns, int(self.supervisor.fault_code),
                                self.supervisor.fault_reason, None)
-        else:
+        elif so.out is not None:  # (None only for a non-finite measurement: passive above)
             self._publish(t_ns, so.out, meas)
         self._note_latches(t_ns)
         # the sample used: every step in lockstep; in real time every REFERENCE_ECHO_NS (the
@@ -436,6 +436,7 @@ class ImpedanceControllerNode(Node):
         cmd.brake_engage = bool(out.brake_engage)
         cmd.mode = mode
         cmd.fsm_state = int(out.fsm_state)
+        assert out.law is not None  # the controller's step always plans a law
         fill_command(cmd, out.law)
         self.pub_cmd.publish(cmd)
         st = self._state_msg  # every field set below (fault_reason stays empty)

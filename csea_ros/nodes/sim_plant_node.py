@@ -266,6 +266,7 @@ class SimPlantNode(Node):
     def _publish_clock(self, ns: int) -> None:
         msg = self._clock_msg
         msg.clock.sec, msg.clock.nanosec = divmod(ns, 1_000_000_000)
+        assert self.pub_clock is not None  # lockstep only
         self.pub_clock.publish(msg)
 
     # -- lockstep -----------------------------------------------------------------------------
@@ -328,6 +329,7 @@ class SimPlantNode(Node):
             self._measured = self.sensors.measure(self.plant.state)
         # the controller's inputs first (contact, joint state: the critical path), then /clock
         # (the reference is a sample ahead, the recorder logs it), imu and the ground truth
+        assert self._measured is not None  # measured before the first tick
         self._publish_sample(stamp, self._measured, clock=not resend)
         if resend:  # the reference may wait for a tick: one now
             self._publish_clock(stamp)
@@ -348,6 +350,7 @@ class SimPlantNode(Node):
         k = self.k
         stamp = k * self.period_ns
         self.device.command(self._law(msg), stamp)
+        assert self._measured is not None
         out = self.device.step(stamp, *self._measured)
         torque, brake = out.torque_nm, out.brake_engage
         self.plant.advance(self.period_s, torque, brake, self._load_seq[k],
@@ -433,12 +436,14 @@ class SimPlantNode(Node):
             # the wall time since the last tick with the torque of the last tick (a late tick
             # holds it longer, as on the bench; capped): the plant keeps time with the
             # reference and the controller
+            assert self.shaft is not None  # real time only
             self.shaft.advance(self.applied, self._applied_brake, self.period_s)
             if self.shaft.time_s >= self._duration_s - 0.5 * self.period_s or \
                     diverged(self.plant.state):
                 self._loop_wall = time.monotonic() - self._loop_start
                 self.finished = True
                 return
+        assert self.shaft is not None
         self._rt_index = min(int(round(self.shaft.time_s / self.period_s)), self.setup.steps)
         measured = self.sensors.measure(self.plant.state)
         now = self._now_ns()
