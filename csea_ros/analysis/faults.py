@@ -59,4 +59,11 @@ def recorded_faults(run: Run) -> list[dict[str, Any]]:
         if not name.startswith('impedance_controller'):
             out.append({'source': name, 'name': 'diagnostics_error', 'code': None,
                         't_s': (t - t0) * 1e-9, 'reason': message})
+    # after the plant's last sample the run is over: a controller that waits for the nodes to
+    # stop sees its input end (stale after 2 s) -- not a fault of the run
+    try:
+        t_end = (int(run.times('joint_states')[-1]) - t0) * 1e-9
+        out = [f for f in out if f['t_s'] <= t_end]
+    except (TopicNotFoundError, IndexError):
+        pass
     return out
