@@ -45,6 +45,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ..model.params import ParameterError
+from ..nodes.common import Component
 from .bag import EmptyRunError, McapFormatError, Run, RunTruncatedWarning, TopicNotFoundError
 from .bag import read_run as _read_run
 
@@ -236,9 +237,12 @@ class ReplayNode(Node):
                     f'{np.percentile(late, 99):.3f} max {late.max():.3f}')
 
 
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(ReplayNode, NODE_NAME, __doc__)
+
+
 def main(args: list[str] | None = None) -> int:
-    from ..nodes.common import main_for
-    return main_for(ReplayNode, NODE_NAME, __doc__, args)
+    return COMPONENT.main(args)
 
 
 if __name__ == '__main__':

@@ -55,6 +55,8 @@ import yaml
 from ..analysis.columns import RECORD_TOPICS, run_columns
 from ..model.scenario import Scenario
 from ..model.simulation import RunLog
+from .compose import DEFAULT as DEFAULT_COMPOSE
+from .compose import Group, arrangement, group_of
 from .progress import LogFollower, RunProgress
 from .scenario_args import add_scenario_arguments, scenario_from_args
 
@@ -263,11 +265,14 @@ def _end_with_parent(parent_pid: int) -> None:
 
 
 def start_child(name: str, module: str, params_file: Path, log_dir: Path,
-                env: dict[str, str], extra: list[str] | None = None, nice: int = 0) -> Child:
+                env: dict[str, str], extra: list[str] | None = None, nice: int = 0,
+                args: list[str] | None = None) -> Child:
+    """``python -m module [args] --ros-args --params-file F [extra]`` in its own session,
+    logging to ``log_dir/<name>.log``."""
     log_path = log_dir / f'{name}.log'
     log = open(log_path, 'wb')  # noqa: SIM115 - closed in stop_children
-    cmd = [sys.executable, '-m', module, '--ros-args', '--params-file', str(params_file),
-           *(extra or [])]
+    cmd = [sys.executable, '-m', module, *(args or []), '--ros-args', '--params-file',
+           str(params_file), *(extra or [])]
     parent = os.getpid()
 
     def before_exec() -> None:  # in the child
@@ -277,6 +282,18 @@ def start_child(name: str, module: str, params_file: Path, log_dir: Path,
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                             start_new_session=True, preexec_fn=before_exec)
     return Child(name, proc, log_path, log)
+
+
+def start_group(group: Group, params_file: Path, log_dir: Path, env: dict[str, str],
+                nice: int = 0) -> Child:
+    """One process of the graph: a node's own executable, or ``knee_container`` hosting the
+    group's nodes in their order."""
+    from ..nodes.container import COMPOSABLE
+    if group.composed:
+        return start_child(group.name, 'csea_ros.nodes.container', params_file, log_dir, env,
+                           nice=nice, args=list(group.nodes))
+    return start_child(group.name, COMPOSABLE[group.nodes[0]], params_file, log_dir, env,
+                       nice=nice)
 
 
 # the node names of a csea-run graph (what a second launch on the same domain would meet)
@@ -344,14 +361,21 @@ def sample_cpu(children: list[Child], into: dict[str, tuple[float, float]]) -> N
         into[c.name] = (cpu_s, alive)
 
 
-def wait_log(child: Child, text: str, deadline: float, children: list[Child]) -> None:
-    """Wait until ``text`` appears in the child's log (or raise if a child died)."""
+def wait_log(child: Child, text: str, deadline: float, children: list[Child],
+             count: int = 1) -> None:
+    """Wait until ``text`` appears ``count`` times in the child's log (a container logs one
+    ready line per node), or raise if a child died."""
     while time.monotonic() < deadline:
         for c in children:
             if c.proc.poll() is not None:
                 raise RunError(f'{c.name} exited with status {c.proc.returncode} at start:\n'
                                f'{c.tail()}', EXIT_INPUT)
-        if text in child.tail(50):
+        try:
+            child.log.flush()
+            found = child.log_path.read_text(encoding='utf-8', errors='replace').count(text)
+        except OSError:
+            found = 0
+        if found >= count:
             return
         time.sleep(0.05)
     raise RunError(f'{child.name} did not start in time:\n{child.tail()}', EXIT_TIMEOUT)
@@ -362,10 +386,13 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
               env: dict[str, str] | None = None, quiet: bool = False,
               realtime_priority: int = DEFAULT_RT_PRIORITY,
               pauses: list[PauseSchedule] | None = None,
-              progress: RunProgress | None = None) -> dict[str, Any]:
+              progress: RunProgress | None = None,
+              compose: str | None = None) -> dict[str, Any]:
     """Run the graph; returns paths and timing.  Children are always stopped.  ``pauses``
     stop nodes for a while during the run (fault injection; the measured pauses are in the
-    result's ``pauses``).  ``progress`` is fed the nodes' new log lines while the run runs."""
+    result's ``pauses``).  ``progress`` is fed the nodes' new log lines while the run runs.
+    ``compose``: which nodes share a process (:mod:`csea_ros.cli.compose`; None = the default
+    of the mode); ValueError for a bad one, before anything starts."""
     out_dir.mkdir(parents=True, exist_ok=True)
     mcap = out_dir / 'run.mcap'
     if scenario.plant == 'bridge':
@@ -397,48 +424,59 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         timeout_s = 60.0 + (40.0 if mode == 'lockstep' else 2.0) * duration
     bridge = scenario.plant == 'bridge'
 
-    def nice(name: str) -> int:
+    plant_name = 'hardware_bridge' if bridge else 'sim_plant'
+    groups = arrangement(compose or DEFAULT_COMPOSE[mode], plant_name)
+    plant_group, recorder_group = group_of(groups, plant_name), group_of(groups, 'recorder')
+
+    def nice(group: Group) -> int:
         """Real time: the nodes off the control path (gait_phase at <= 100 Hz, the recorder with
         its deep reliable queues) yield the CPU to plant, controller and reference."""
-        return REALTIME_NICE if mode != 'lockstep' and name in ('gait_phase', 'recorder') else 0
-    plant_name = 'hardware_bridge' if bridge else 'sim_plant'
+        off_path = all(n in ('gait_phase', 'recorder') for n in group.nodes)
+        return REALTIME_NICE if mode != 'lockstep' and off_path else 0
+
+    def start(group: Group) -> Child:
+        return start_group(group, params_file, out_dir, env, nice=nice(group))
+
+    def ready_lines(group: Group) -> int:  # one per node with a ready marker
+        return sum(n in ('reference', 'impedance_controller', 'gait_phase')
+                   for n in group.nodes)
     children: list[Child] = []
     injected: list[dict[str, Any]] = []
     t0 = time.monotonic()
     try:
         if bridge:
             # No start handshake in the bridge (its loop runs from construction): everything
-            # else first, the recorder subscribed, then the bridge.
-            for name in NODES[1:]:
-                children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
-                                            out_dir, env, nice=nice(name)))
-            recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
-                                   params_file, out_dir, env, nice=nice('recorder'))
-            children.append(recorder)
-            wait_log(recorder, 'recording', t0 + 30.0, children)
-            for c in children[:-1]:
-                wait_log(c, READY_LOG, t0 + 30.0, children)
+            # else first, the recorder subscribed, then the bridge (in a group, the bridge
+            # waits for its joint_states subscribers: start.joint_states_subscribers).
+            for g in groups:
+                if g is not plant_group:
+                    children.append(start(g))
+            by_group = dict(zip([g for g in groups if g is not plant_group], children,
+                                strict=True))
+            if recorder_group is not plant_group:
+                wait_log(by_group[recorder_group], 'recording', t0 + 30.0, children)
+            for g, c in by_group.items():
+                wait_log(c, READY_LOG, t0 + 30.0, children, count=ready_lines(g))
             time.sleep(BRIDGE_SETTLE_S)  # discovery among the waiting nodes
-            plant = start_child(plant_name, 'csea_ros.nodes.hardware_bridge_node',
-                                params_file, out_dir, env)
+            plant = start(plant_group)
             children.insert(0, plant)
         else:
-            plant = start_child('sim_plant', 'csea_ros.nodes.sim_plant_node', params_file,
-                                out_dir, env)
+            plant = start(plant_group)
             children.append(plant)
-            for name in NODES[1:]:
-                children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
-                                            out_dir, env, nice=nice(name)))
+            for g in groups:
+                if g is not plant_group and g is not recorder_group:
+                    children.append(start(g))
             # Last, once the plant's publishers exist, so that the graph already shows the
             # topics whose type it has to discover; the plant does not start before the
             # recorder has subscribed.
-            wait_log(plant, 'steps of', t0 + 30.0, children)
-            recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
-                                   params_file, out_dir, env, nice=nice('recorder'))
-            children.append(recorder)
+            if recorder_group is not plant_group:
+                wait_log(plant, 'steps of', t0 + 30.0, children)
+                children.append(start(recorder_group))
+        recorder = next(c for c in children if 'recorder' in c.name.split('+'))
         deadline = t0 + timeout_s
         cpu: dict[str, tuple[float, float]] = {}
-        by_name = {c.name: c for c in children}
+        # a pause stops a node's process: every node composed with it stops too
+        by_name = {n: c for c in children for n in c.name.split('+')}
         pauses = list(pauses or [])
         for p in pauses:
             if p.node not in by_name:
@@ -457,7 +495,8 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                 for i, p in enumerate(pauses):
                     if p.due(time.monotonic() - loop_start, done[i]):
                         t_p, length = pause_child(by_name[p.node], p.pause_s)
-                        injected.append({'node': p.node, 'start_s': t_p - loop_start,
+                        injected.append({'node': p.node, 'process': by_name[p.node].name,
+                                         'start_s': t_p - loop_start,
                                          'start_unix_ns': time.time_ns() - int(length * 1e9),
                                          'pause_s': length})
                         done[i] += 1
@@ -480,7 +519,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             progress.finished()
         time.sleep(0.3)  # the recorder drains what is in flight
         sample_cpu(children, cpu)
-        stop_children([c for c in children if c.name != 'recorder'])
+        stop_children([c for c in children if c is not recorder])
         stop_children([recorder], grace_s=20.0)
         if recorder.proc.returncode != 0:
             raise RunError(f'recorder exited with status {recorder.proc.returncode}:\n'
@@ -492,7 +531,8 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                               'cpu': {n: {'cpu_s': c, 'alive_s': a,
                                           'cpu_percent': 100.0 * c / a if a > 0 else None}
                                       for n, (c, a) in cpu.items()},
-                              'pauses': injected}
+                              'pauses': injected,
+                              'processes': [g.name for g in groups]}
     if stats is not None and stats.is_file():
         result['plant_timing'] = json.loads(stats.read_text())
     return result
@@ -530,6 +570,11 @@ def main(argv: list[str] | None = None) -> int:
                     help='fault injection: stop NODE (SIGSTOP) for S seconds, N times (1), '
                     'EVERY seconds apart (1.37), the first START seconds after the loop starts '
                     '(1.0); may be repeated')
+    ap.add_argument('--compose', default=None, metavar='GROUPS',
+                    help='which nodes share a process (knee_container): none (every node its '
+                    'own), rt (plant + impedance_controller), all, or groups such as '
+                    '"plant+impedance_controller,reference+gait_phase" ("," between processes, '
+                    f'"+" within one); default per mode: {DEFAULT_COMPOSE}')
     ap.add_argument('--no-plot', action='store_true')
     ap.add_argument('--quiet', action='store_true',
                     help='no progress while the run runs (a live line on a terminal, a plain '
@@ -545,6 +590,12 @@ def main(argv: list[str] | None = None) -> int:
         return scenario
     out = args.out or Path('runs') / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     mode = 'realtime' if scenario.plant == 'bridge' else args.mode
+    try:
+        groups = arrangement(args.compose or DEFAULT_COMPOSE[mode],
+                             'hardware_bridge' if scenario.plant == 'bridge' else 'sim_plant')
+    except ValueError as exc:
+        print(f'csea-run: {exc}', file=sys.stderr)
+        return EXIT_INPUT
     if mode != args.mode:
         print(f'csea-run: plant {scenario.plant}: real time (the bridge has no sim time)')
     progress = RunProgress(scenario.run_duration_s, quiet=args.quiet,
@@ -553,7 +604,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             result = run_graph(scenario, out, mode, args.record, args.timeout,
                                realtime_priority=args.rt_priority, pauses=pauses,
-                               progress=progress)
+                               progress=progress, compose=args.compose)
         finally:
             progress.close()
         summary, log, run = analyse(result['mcap'], scenario)
@@ -565,7 +616,7 @@ def main(argv: list[str] | None = None) -> int:
     summary['graph'] = {'mode': mode, 'plant': scenario.plant, 'message_counts': run.message_counts,
                         'complete': run.complete,
                         'plant_timing': result.get('plant_timing'), 'cpu': result.get('cpu'),
-                        'pauses': result.get('pauses')}
+                        'pauses': result.get('pauses'), 'processes': result.get('processes')}
     if mode == 'realtime' and scenario.plant == 'sim_plant' and 'reference_trajectory' in \
             {t.lstrip('/') for t in run.topics}:
         # every plant sample against the recorded reference: a controller stall shows here
@@ -590,7 +641,8 @@ def main(argv: list[str] | None = None) -> int:
               f'{rt["brake_engagements"]} times (actuator error then at most '
               f'{rt["brake_engage_actuator_error_max_deg"] or 0.0:.2f} deg)')
     print(f'  graph ({mode}, {scenario.plant}): wall time {result["wall_time_s"]:.2f} s, '
-          f'real-time factor {result["real_time_factor"]:.2f}')
+          f'real-time factor {result["real_time_factor"]:.2f}; processes: '
+          + ', '.join(g.name for g in groups))
     paths = [out / 'summary.json'] + ([args.json] if args.json else [])
     for p in paths:
         p.parent.mkdir(parents=True, exist_ok=True)

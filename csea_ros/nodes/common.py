@@ -417,18 +417,54 @@ def missing_params_files(argv: list[str]) -> list[str]:
             if a == '--params-file' and not Path(args[i + 1]).is_file()]
 
 
+@dataclasses.dataclass(frozen=True)
+class Component:
+    """How to run one node, alone (its executable) or beside others (``knee_container``).
+
+    ``factory`` builds the node (after ``rclpy.init``); ``config_errors``: its exceptions that
+    mean "cannot start with this configuration" (exit 2 with their message, like
+    ParameterError); ``start_errors``: "a device did not come up" (exit 1); ``after_spin(node)``
+    runs after every executor turn (the recorder's flush tick); ``before_close(executor,
+    node)`` once the loop ends, before ``node.close()`` (the recorder drains its queues
+    there)."""
+
+    factory: Callable[[], Any]
+    name: str
+    doc: str = ''
+    config_errors: tuple[type[Exception], ...] = ()
+    start_errors: tuple[type[Exception], ...] = ()
+    after_spin: Callable[[Any], None] | None = None
+    before_close: Callable[[Any, Any], None] | None = None
+
+    def main(self, argv: list[str] | None = None) -> int:
+        """The node's executable: this node alone in its process."""
+        return run_components(self.name, self.doc, [self], argv)
+
+
 def main_for(node_factory: Callable[[], Any], name: str, doc: str,
              argv: list[str] | None = None, *,
              config_errors: tuple[type[Exception], ...] = (),
              after_spin: Callable[[Any], None] | None = None,
              before_close: Callable[[Any, Any], None] | None = None) -> int:
-    """Run a node until SIGINT/SIGTERM or until it sets ``node.finished``; clean shutdown.
+    """Run one node until SIGINT/SIGTERM or until it sets ``node.finished``: see
+    :func:`run_components` (the same entry point with one component)."""
+    return run_components(name, doc, [Component(node_factory, name, doc, config_errors, (),
+                                                after_spin, before_close)], argv)
 
-    ``config_errors``: exceptions of the factory that mean "cannot start with this
-    configuration" (exit 2 with their message, like ParameterError); ``after_spin(node)`` runs
-    after every executor turn (the recorder's flush tick); ``before_close(executor, node)`` once
-    the loop ends, before ``node.close()`` (the recorder drains its queues there).  An exception
-    in the loop or in either hook is reported and exits 1; ``close()`` still runs, so a
+
+def run_components(name: str, doc: str, components: list[Component],
+                   argv: list[str] | None = None) -> int:
+    """Run the nodes of ``components`` in this process (each its own rclpy node with its own
+    name, parameters and topics) on one executor until SIGINT/SIGTERM or until one of them sets
+    ``node.finished``; clean shutdown of all of them.
+
+    One node is what every node executable runs; several is ``knee_container``.  The nodes are
+    built in the given order (a failure closes the ones already built, in reverse order) and
+    closed in the given order once the loop ends.  The process takes the highest
+    ``realtime_priority`` any of its nodes asks for (SCHED_FIFO applies to every thread of a
+    process).  The exit status is the first nonzero ``exit_status`` of a node (a finished run:
+    0), 2 for a configuration error of any node, 1 for a runtime error.  An exception in the
+    loop or in a hook is reported and exits 1; ``close()`` still runs for every node, so a
     recorder keeps what it has written."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -455,60 +491,102 @@ def main_for(node_factory: Callable[[], Any], name: str, doc: str,
     except Exception as err:  # malformed --ros-args or params file: rcl reports RCLError
         print(f'[{name}] error: cannot initialise ROS: {err}', file=sys.stderr, flush=True)
         return EXIT_CONFIG_ERROR
-    node = None
-    status = EXIT_OK
+    nodes: list[tuple[Component, Any]] = []
     try:
-        try:
-            node = node_factory()
-        except ParameterError as err:
-            print(f'[{name}] error: invalid parameter: {err}', file=sys.stderr, flush=True)
-            return EXIT_CONFIG_ERROR
-        except config_errors as err:
-            print(f'[{name}] error: {err}', file=sys.stderr, flush=True)
-            return EXIT_CONFIG_ERROR
-        except Exception as err:  # rclpy parameter type/range exceptions
-            kind = type(err).__name__
-            if 'Parameter' in kind:
-                print(f'[{name}] error: invalid parameter ({kind}): {err}', file=sys.stderr,
-                      flush=True)
-                return EXIT_CONFIG_ERROR
-            raise
-        executor = make_executor()
-        executor.add_node(node)
-        apply_realtime_priority(node)
-        quiet_gc()
-        try:
-            while stop['signal'] is None and rclpy.ok() and not getattr(node, 'finished', False):
-                executor.spin_once(timeout_sec=0.05)
-                if after_spin is not None:
-                    after_spin(node)
-            if before_close is not None:
-                before_close(executor, node)
-            linger = float(getattr(node, 'linger_s', 0.0)) if stop['signal'] is None else 0.0
-            if linger > 0:  # let reliable retransmissions of the last samples complete
-                import time
-                end = time.monotonic() + linger
-                while time.monotonic() < end and stop['signal'] is None:
-                    executor.spin_once(timeout_sec=0.02)
-            status = int(getattr(node, 'exit_status', EXIT_OK))
-        except Exception as err:
-            print(f'[{name}] error: {err!r}', file=sys.stderr, flush=True)
-            status = EXIT_RUNTIME_ERROR
-        finally:
-            close = getattr(node, 'close', None)
-            if close is not None:
-                close()
-            wait_for_acks(node, ACK_TIMEOUT_S)
-            executor.remove_node(node)
-            executor.shutdown()
-        return status
+        for comp in components:
+            node, status = _build_node(comp)
+            if node is None:
+                for built_comp, built in reversed(nodes):
+                    _close_node(built_comp, built)
+                return status
+            nodes.append((comp, node))
+        return _spin(nodes, stop)
     finally:
-        if node is not None:
+        for _comp, node in nodes:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _build_node(comp: Component) -> tuple[Any, int]:
+    """(node, 0), or (None, exit status) after reporting why the node cannot start."""
+    name = comp.name
+    try:
+        return comp.factory(), EXIT_OK
+    except ParameterError as err:
+        print(f'[{name}] error: invalid parameter: {err}', file=sys.stderr, flush=True)
+        return None, EXIT_CONFIG_ERROR
+    except comp.config_errors as err:
+        print(f'[{name}] error: {err}', file=sys.stderr, flush=True)
+        return None, EXIT_CONFIG_ERROR
+    except comp.start_errors as err:
+        print(f'[{name}] error: device start failed: {err}', file=sys.stderr, flush=True)
+        return None, EXIT_RUNTIME_ERROR
+    except Exception as err:  # rclpy parameter type/range exceptions
+        kind = type(err).__name__
+        if 'Parameter' in kind:
+            print(f'[{name}] error: invalid parameter ({kind}): {err}', file=sys.stderr,
+                  flush=True)
+            return None, EXIT_CONFIG_ERROR
+        raise
+
+
+def _close_node(comp: Component, node: Any) -> None:
+    close = getattr(node, 'close', None)
+    if close is None:
+        return
+    try:
+        close()
+    except Exception as err:  # one node's failing close must not skip the others'
+        print(f'[{comp.name}] error in close: {err!r}', file=sys.stderr, flush=True)
+
+
+def _spin(nodes: list[tuple[Component, Any]], stop: dict[str, int | None]) -> int:
+    import time
+
+    import rclpy
+    executor = make_executor()
+    for _comp, node in nodes:
+        executor.add_node(node)
+    # SCHED_FIFO is per thread and applies to the whole process: the highest any node asks for
+    top = max(nodes, key=lambda cn: int(getattr(cn[1], 'realtime_priority', 0)))[1]
+    apply_realtime_priority(top)
+    quiet_gc()
+    status = EXIT_OK
+
+    def finished() -> bool:
+        return any(getattr(node, 'finished', False) for _c, node in nodes)
+    try:
+        while stop['signal'] is None and rclpy.ok() and not finished():
+            executor.spin_once(timeout_sec=0.05)
+            for comp, node in nodes:
+                if comp.after_spin is not None:
+                    comp.after_spin(node)
+        for comp, node in nodes:
+            if comp.before_close is not None:
+                comp.before_close(executor, node)
+        linger = (max(float(getattr(node, 'linger_s', 0.0)) for _c, node in nodes)
+                  if stop['signal'] is None else 0.0)
+        if linger > 0:  # let reliable retransmissions of the last samples complete
+            end = time.monotonic() + linger
+            while time.monotonic() < end and stop['signal'] is None:
+                executor.spin_once(timeout_sec=0.02)
+        status = next((int(getattr(node, 'exit_status', EXIT_OK)) for _c, node in nodes
+                       if int(getattr(node, 'exit_status', EXIT_OK)) != EXIT_OK), EXIT_OK)
+    except Exception as err:
+        print(f'[{nodes[0][0].name}] error: {err!r}', file=sys.stderr, flush=True)
+        status = EXIT_RUNTIME_ERROR
+    finally:
+        end = time.monotonic() + ACK_TIMEOUT_S
+        for comp, node in nodes:
+            _close_node(comp, node)
+            wait_for_acks(node, max(0.0, end - time.monotonic()))
+        for _comp, node in nodes:
+            executor.remove_node(node)
+        executor.shutdown()
+    return status
 
 
 def quiet_gc() -> None:

@@ -35,12 +35,12 @@ from sensor_msgs.msg import JointState
 from ..model.gait_phase import GaitPhaseDetector, GaitPhaseParams
 from .common import (
     LOCKSTEP_DEPTH,
+    Component,
     ModelParameters,
     ReadyMarker,
     StampMatcher,
     dataclass_specs,
     latest_only,
-    main_for,
     reliable,
     require_nonnegative,
     stamp_ns,
@@ -141,8 +141,12 @@ class GaitPhaseNode(Node):
         self.pub.publish(msg)
 
 
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(GaitPhaseNode, NODE_NAME, __doc__)
+
+
 def main(args: list[str] | None = None) -> int:
-    return main_for(GaitPhaseNode, NODE_NAME, __doc__, args)
+    return COMPONENT.main(args)
 
 
 if __name__ == '__main__':

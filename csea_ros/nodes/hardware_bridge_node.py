@@ -137,9 +137,9 @@ from ..model.plant_io import axis_angle_quaternion, measured_efforts
 from ..model.scenario import Scenario, load_scenario, parse_set
 from ..model.simulation import RunSetup, prepare_run
 from .common import (
+    Component,
     ModelParameters,
     declare_realtime_priority,
-    main_for,
     reference_specs,
     reliable,
     run_specs,
@@ -1197,16 +1197,16 @@ class HardwareBridgeNode(Node):
             Path(path).write_text(json.dumps(stats, indent=2))
 
 
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(HardwareBridgeNode, NODE_NAME, __doc__, start_errors=(DeviceStartError,))
+
+
 def main(args: list[str] | None = None) -> int:
     # The loop waits on CAN notifier threads every period: a shorter GIL switch interval than
     # the default 5 ms cuts the hand-over time (measured: 490 -> 680 SYNC/s on a loaded 2-core
     # machine, benchmarks/bench_bridge.py).
     sys.setswitchinterval(0.0005)
-    try:
-        return main_for(HardwareBridgeNode, NODE_NAME, __doc__, args)
-    except DeviceStartError as exc:
-        print(f'[{NODE_NAME}] error: device start failed: {exc}', file=sys.stderr, flush=True)
-        return 1
+    return COMPONENT.main(args)
 
 
 

@@ -66,12 +66,12 @@ from ..model.trajectory import ReferenceBuffer
 from .common import (
     LOCKSTEP_DEPTH,
     REALTIME_DEPTH,
+    Component,
     ModelParameters,
     ReadyMarker,
     StampMatcher,
     declare_realtime_priority,
     latest_only,
-    main_for,
     reliable,
     set_stamp,
     stamp_ns,
@@ -440,8 +440,12 @@ class ImpedanceControllerNode(Node):
             self.answered = {t_ns: (cmd, st)}
 
 
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(ImpedanceControllerNode, NODE_NAME, __doc__)
+
+
 def main(args: list[str] | None = None) -> int:
-    return main_for(ImpedanceControllerNode, NODE_NAME, __doc__, args)
+    return COMPONENT.main(args)
 
 
 if __name__ == '__main__':

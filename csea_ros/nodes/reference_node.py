@@ -42,12 +42,12 @@ from ..model.simulation import ground_contact_signal
 from ..model.trajectory import ReferenceSegment, segment_from_samples
 from .common import (
     LOCKSTEP_DEPTH,
+    Component,
     ModelParameters,
     ReadyMarker,
     clock_period_steps,
     declare_realtime_priority,
     latest_only,
-    main_for,
     period_ns,
     reference_specs,
     reliable,
@@ -174,8 +174,12 @@ class ReferenceNode(Node):
         self.pub.publish(segment_message(self.segment(t, self.t0_ns + first * spacing, spacing)))
 
 
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(ReferenceNode, NODE_NAME, __doc__)
+
+
 def main(args: list[str] | None = None) -> int:
-    return main_for(ReferenceNode, NODE_NAME, __doc__, args)
+    return COMPONENT.main(args)
 
 
 if __name__ == '__main__':

@@ -89,10 +89,10 @@ from .common import (
     LOCKSTEP_DEPTH,
     READY_PREFIX,
     REALTIME_DEPTH,
+    Component,
     ModelParameters,
     clock_period_steps,
     declare_realtime_priority,
-    main_for,
     parse_conditions,
     period_ns,
     reference_specs,
@@ -523,11 +523,15 @@ class SimPlantNode(Node):
         Path(path).write_text(json.dumps(stats, indent=2))
 
 
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(SimPlantNode, NODE_NAME, __doc__)
+
+
 def main(args: list[str] | None = None) -> int:
     # real time: the loop thread and the executor thread hand the GIL over; a shorter switch
     # interval than the default 5 ms keeps a tick from waiting for a callback (as in the bridge)
     sys.setswitchinterval(0.0005)
-    return main_for(SimPlantNode, NODE_NAME, __doc__, args)
+    return COMPONENT.main(args)
 
 
 if __name__ == '__main__':

@@ -38,7 +38,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from csea_ros.nodes.common import main_for
+from csea_ros.nodes.common import Component
 from csea_ros.nodes.scheduling import declare_realtime_priority
 from csea_ros.recording.mcap_recorder import (
     DEFAULT_CHUNK_SIZE,
@@ -340,12 +340,18 @@ def drain(executor: Executor, node: RecorderNode) -> None:
             return
 
 
+def _tick(node: RecorderNode) -> None:
+    node.recorder.tick()
+
+
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(RecorderNode, NODE_NAME, __doc__, config_errors=(RecorderConfigError,),
+                      after_spin=_tick, before_close=drain)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``recorder`` executable. Returns the process exit status."""
-    return main_for(RecorderNode, NODE_NAME, __doc__, args,
-                    config_errors=(RecorderConfigError,),
-                    after_spin=lambda node: node.recorder.tick(),
-                    before_close=drain)
+    return COMPONENT.main(args)
 
 
 if __name__ == '__main__':
