@@ -44,12 +44,13 @@ SETS = [('cycles', 3)]
 
 
 @pytest.mark.flaky(reruns=2)  # a VM freeze of the whole machine: see requirements
-def test_realtime_bench_sine_is_stable_and_tracks(tmp_path: Path) -> None:
+@pytest.mark.parametrize('compose', ['none', 'rt'])  # separate processes; plant + controller
+def test_realtime_bench_sine_is_stable_and_tracks(tmp_path: Path, compose: str) -> None:
     sc = load_scenario('bench_sine', SETS, seed=0)
     out = tmp_path / 'rt'
     cmd = [sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'bench_sine', '--mode',
            'realtime', *[a for k, v in SETS for a in ('--set', f'{k}={v}')], '--seed', '0',
-           '--out', str(out), '--no-plot', '--timeout', '90']
+           '--out', str(out), '--no-plot', '--timeout', '90', '--compose', compose]
     r = subprocess.run(cmd, env=node_env(domain_id()), capture_output=True, text=True,
                        timeout=150, cwd=REPO)
     print(r.stdout[-2000:])
