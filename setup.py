@@ -84,5 +84,7 @@ setup(
     description='Knee CSEA of a gait-assistive orthosis: model, control, ROS 2 nodes, analysis',
     license='Apache-2.0',
     tests_require=['pytest'],
-    entry_points={'console_scripts': [f'{k} = {v}' for k, v in EXECUTABLES.items()]},
+    entry_points={'console_scripts': [f'{k} = {v}' for k, v in EXECUTABLES.items()],
+                  # python-can finds the loopback CAN transport by its interface name
+                  'can.interface': ['csea_udp = csea_ros.hardware.can_udp:UdpCanBus']},
 )

@@ -120,7 +120,8 @@ class SimEpos:
     """Simulated EPOS drive with a pluggable :class:`~.interfaces.Shaft`.
 
     Args:
-        channel: python-can virtual channel name (shared with the master and any sniffer).
+        channel: python-can channel (a virtual bus name, shared with the master and any
+            sniffer; a port for ``csea_udp``).
         shaft: mechanics driven by the output torque; see :class:`~.interfaces.Shaft`.
         node_id: CANopen node id of the drive (1..127).
         scaling: PHYSICAL truth of the simulated axis (encoder lines, gear, k_tau).  The
@@ -140,6 +141,8 @@ class SimEpos:
             pole pairs, current limits of ``scaling``) instead of maxon's factory defaults
             (pole pairs 1, encoder 500 lines, motor type 10).
         measure_init_s: duration of "Measure Init" at the first enable after power-on.
+        interface: python-can interface of the bus: ``virtual`` (this process) or
+            ``csea_udp`` (:mod:`~.can_udp`: a bus between processes on loopback).
     """
 
     def __init__(
@@ -159,6 +162,7 @@ class SimEpos:
         motor_type: int = 10,
         commissioned: bool = False,
         measure_init_s: float = 0.0,
+        interface: str = 'virtual',
     ) -> None:
         if not cycle_period_s > 0:
             raise ValueError(f'cycle_period_s must be > 0, got {cycle_period_s!r}')
@@ -176,6 +180,7 @@ class SimEpos:
         #: (SYNC number, COB-ID, payload) of every TPDO answering a SYNC, in SYNC order.
         self.tpdo_log: list[tuple[int, int, bytes]] = []
         self.channel = channel
+        self.interface = interface
         self.shaft = shaft
         self.node_id = node_id
         self.scaling = scaling or DriveScaling()
@@ -238,7 +243,8 @@ class SimEpos:
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> SimEpos:
         """Connect to the virtual bus, send the boot-up frame and enter pre-operational."""
-        bus = can.Bus(interface='virtual', channel=self.channel, receive_own_messages=False)
+        bus = can.Bus(interface=self.interface, channel=self.channel,
+                      receive_own_messages=False)
         self.network = canopen.Network(bus)
         # notifier wake-up period: bounds how long disconnect() waits (default 1 s)
         self.network.NOTIFIER_CYCLE = 0.1

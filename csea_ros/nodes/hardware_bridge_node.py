@@ -160,6 +160,10 @@ CAN_BITRATES = (10_000, 20_000, 50_000, 125_000, 250_000, 500_000, 800_000, 1_00
 #: CAN error-frame flag of a bus-off controller (linux/can/error.h CAN_ERR_BUSOFF).
 CAN_ERR_BUSOFF = 0x40
 SAFE_STATE_POLICIES = ('release', 'engage')
+#: buses the simulated EPOS can run on: this process's virtual bus, or the loopback bus between
+#: processes (csea_ros.hardware.can_udp; the simulated devices then may run in a process of
+#: their own, the sim_devices node)
+SIMULATED_INTERFACES = ('virtual', 'csea_udp')
 SIM_COMMANDS = ('overcurrent', 'emcy:0xCODE', 'heartbeat_loss', 'imu_garbage', 'imu_unplug',
                 'imu_hang', 'bus_off', 'clear')
 
@@ -327,9 +331,10 @@ class BridgeConfig:
         if v['watchdog.heartbeat_timeout_s'] <= v['can.heartbeat_period_s']:
             raise ParameterError('watchdog.heartbeat_timeout_s: must exceed '
                                  'can.heartbeat_period_s')
-        if v['simulated_devices'] and v['can.interface'] != 'virtual':
-            raise ParameterError("simulated_devices: needs can.interface 'virtual' (the "
-                                 'simulated EPOS lives on a python-can virtual bus)')
+        if v['simulated_devices'] and v['can.interface'] not in SIMULATED_INTERFACES:
+            raise ParameterError(f'simulated_devices: needs can.interface one of '
+                                 f'{SIMULATED_INTERFACES} (the simulated EPOS runs on a '
+                                 "python-can virtual bus or on csea_udp's loopback bus)")
         if not v['simulated_devices'] and v['can.interface'] == 'virtual':
             raise ParameterError("can.interface 'virtual' without simulated_devices: nothing "
                                  'would answer on the bus')
@@ -423,6 +428,37 @@ def _encoder_lines(scenario: Scenario) -> int:
     return min(max(lines, 16), 7500)
 
 
+def scenario_setup(node: Node, values: dict[str, Any]) -> tuple[RunSetup, Any]:
+    """The simulated devices' run: ``sim.scenario`` (+ ``sim.set``) or, when that is empty,
+    the dotted ``params.* / reference.* / scenario.*`` parameters declared on ``node``
+    (read-only; validated by the model).  (setup, the ModelParameters or None)."""
+    name = str(values['sim.scenario']).strip()
+    if name:
+        try:
+            scenario = load_scenario(name, parse_set(values['sim.set']))
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f'sim.scenario: {exc}') from None
+        return prepare_run(scenario), None
+    specs = system_specs() + reference_specs() + run_specs()
+    params = ModelParameters(node, specs, lambda _n: True,
+                             lambda v: prepare_run(scenario_from_values(v, specs)))
+    return params.model, params
+
+
+def truth_data(setup: RunSetup, shaft: PlantShaft, sampled: tuple[int, Any], period_s: float,
+               stamp: int) -> list[float]:
+    """``sim/ground_truth`` (sim_plant's ``GROUND_TRUTH_FIELDS``): ``sampled`` (the shaft's
+    ``sampled()``, the plant state the simulated drive sampled at its latest SYNC), with
+    ``stamp`` (ns)."""
+    k, s = sampled
+    j = min(k, setup.disturbance.size - 1)
+    sec, nsec = divmod(stamp, 1_000_000_000)
+    return [k * period_s, s.actuator_angle, s.actuator_velocity, s.knee_angle,
+            s.knee_velocity, s.spring_torque, s.load_torque, float(setup.disturbance[j]),
+            s.brake_activation, float(s.locked), shaft.applied_torque_nm, float(k), float(sec),
+            float(nsec)]
+
+
 # -- simulated devices ---------------------------------------------------------------------------
 
 class SimulatedDevices:
@@ -446,7 +482,8 @@ class SimulatedDevices:
                              output_current_limit_ma=cfg.scaling.output_current_limit_ma)
         self.epos = SimEpos(cfg.epos.channel, self.shaft, node_id=cfg.epos.node_id,
                             scaling=truth, cycle_period_s=period,
-                            brake_output_bit=OUTPUT_BITS[cfg.values['brake.output']])
+                            brake_output_bit=OUTPUT_BITS[cfg.values['brake.output']],
+                            interface=cfg.epos.interface)
         self.noise_deg = math.degrees(sc.params.sensors.imu_noise_std_rad)
         self.seed = sc.seed
         self.razor: SimRazor | None = None
@@ -496,7 +533,8 @@ class SimulatedDevices:
             return
         stop = threading.Event()
         self._bus_off = stop
-        self._bus = bus = can.Bus(interface='virtual', channel=self.cfg.epos.channel)
+        self._bus = bus = can.Bus(interface=self.cfg.epos.interface,
+                                  channel=self.cfg.epos.channel)
 
         def run() -> None:  # the CAN controller reporting bus-off, as error frames
             frame = can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True,
@@ -736,18 +774,8 @@ class HardwareBridgeNode(Node):
         self._thread.start()
 
     def _scenario_setup(self) -> RunSetup:
-        name = str(self.values['sim.scenario']).strip()
-        if name:
-            try:
-                scenario = load_scenario(name, parse_set(self.values['sim.set']))
-            except (OSError, ValueError) as exc:
-                raise ParameterError(f'sim.scenario: {exc}') from None
-            return prepare_run(scenario)
-        specs = system_specs() + reference_specs() + run_specs()
-        self.model_params = ModelParameters(
-            self, specs, lambda _n: True,
-            lambda values: prepare_run(scenario_from_values(values, specs)))
-        return self.model_params.model
+        setup, self.model_params = scenario_setup(self, self.values)
+        return setup
 
     def _start_devices(self) -> None:
         cfg = self.cfg
@@ -986,18 +1014,13 @@ class HardwareBridgeNode(Node):
     def _publish_sim(self, stamp: int) -> None:
         sim, setup = self.sim, self.setup
         assert sim is not None and setup is not None
-        k, s = sim.shaft.sampled()
+        sampled = sim.shaft.sampled()
+        k = sampled[0]
         self._publish_contact(stamp, bool(setup.contact[min(k, setup.contact.size - 1)]))
         if self.pub_truth is None:
             return
-        j = min(k, setup.disturbance.size - 1)
-        gt = self._gt
-        sec, nsec = divmod(stamp, 1_000_000_000)
-        gt.data = [k * self.period_s, s.actuator_angle, s.actuator_velocity, s.knee_angle,
-                   s.knee_velocity, s.spring_torque, s.load_torque,
-                   float(setup.disturbance[j]), s.brake_activation, float(s.locked),
-                   sim.shaft.applied_torque_nm, float(k), float(sec), float(nsec)]
-        self.pub_truth.publish(gt)
+        self._gt.data = truth_data(setup, sim.shaft, sampled, self.period_s, stamp)
+        self.pub_truth.publish(self._gt)
 
     def _bus_rates(self, now: float) -> tuple[float, float]:
         t0, f0, b0 = self._bus_t0
