@@ -25,6 +25,7 @@ EXECUTABLES = {
     'sim_plant': 'csea_ros.nodes.sim_plant_node:main',
     'hardware_bridge': 'csea_ros.nodes.hardware_bridge_node:main',
     'knee_container': 'csea_ros.nodes.container:main',
+    'sim_devices': 'csea_ros.nodes.sim_devices_node:main',
     'recorder': 'csea_ros.recording.recorder_node:main',
     'run': 'csea_ros.cli.run:main',
     'csea-run': 'csea_ros.cli.run:main',

@@ -156,6 +156,7 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
                     + truth['stamp_nanosec'].astype(np.int64))
             st_idx = unique_index(t_st)
             ig = np.array([st_idx.get(r, -1) for r in rows], dtype=np.int64)
+            ig = _truth_after(ig, np.array(rows, dtype=np.int64), t_st, period)
         else:
             step_idx: dict[int, int] = {}
             for i, s in enumerate(truth['step'].astype(np.int64).tolist()):
@@ -177,6 +178,28 @@ def run_columns(run: Any, scenario: Scenario) -> dict[str, np.ndarray]:
     if realtime:
         return hold_on_grid(cols, k, steps, period, row_cycle_period)
     return cols
+
+
+def _truth_after(ig: np.ndarray, rows: np.ndarray, truth_ns: np.ndarray,
+                 period_s: float) -> np.ndarray:
+    """Rows without a truth of their own stamp take the first truth stamped after the row and
+    less than one period after it: the simulated devices in a process of their own
+    (``sim_devices``) stamp the truth when they handle the SYNC, the bridge stamps its joint
+    state just before it sends that SYNC, so the SYNC that sampled a row's feedback is the
+    first one after its stamp.  A row whose next truth is a period or more away (a lost
+    SYNC) keeps none."""
+    missing = ig < 0
+    if not missing.any() or truth_ns.size == 0:
+        return ig
+    order = np.argsort(truth_ns, kind='stable')
+    st = truth_ns[order]
+    j = np.searchsorted(st, rows[missing], side='right')
+    ok = j < st.size
+    j = np.minimum(j, st.size - 1)
+    ok &= (st[j] - rows[missing]) < int(round(period_s * 1e9))
+    out = ig.copy()
+    out[np.flatnonzero(missing)] = np.where(ok, order[j], -1)
+    return out
 
 
 def hold_on_grid(cols: dict[str, np.ndarray], k: np.ndarray, steps: int, period_s: float,

@@ -71,6 +71,10 @@ REALTIME_NICE = 5
 # 50); 0 = normal scheduling.  Without CAP_SYS_NICE the nodes warn and run normally.
 DEFAULT_RT_PRIORITY = 50
 LOCKSTEP_CLOCK_PERIOD_S = 0.01  # /clock at 100 Hz of sim time (rosbag2 plays it at 40 Hz)
+# where a bridge scenario's simulated devices run (run_graph's sim_devices)
+SIM_DEVICES = ('process', 'bridge')
+# csea_ros.nodes.sim_devices_node's log lines (not imported: that module imports rclpy)
+SIM_UP_LOG, RUN_OVER_LOG = 'simulated devices up', 'simulated run finished'
 
 
 class RunError(RuntimeError):
@@ -100,7 +104,8 @@ def child_env(base: dict[str, str] | None = None) -> dict[str, str]:
 
 def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, str],
                  stats_path: Path | None = None,
-                 realtime_priority: int = DEFAULT_RT_PRIORITY) -> dict:
+                 realtime_priority: int = DEFAULT_RT_PRIORITY, sim_devices: str = 'bridge',
+                 imu_link: Path | None = None, can_port: int | None = None) -> dict:
     """The --params-file of a run: the scenario for every node, plus per-node settings.
 
     ``realtime_priority`` (SCHED_FIFO, 0 = off) goes to the plant (or the bridge) and the
@@ -171,12 +176,23 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     doc['/reference']['ros__parameters']['realtime_priority'] = (
         0 if lockstep or realtime_priority <= 1 else realtime_priority - 1)
     if scenario.plant == 'bridge':
+        from ..hardware.can_udp import INTERFACE, free_port
         from ..nodes.hardware_bridge_node import runner_parameters
+        # the first SYNC once controller, gait_phase and recorder are matched
+        bridge = {'start.joint_states_subscribers': 3, 'realtime_priority': realtime_priority}
+        if sim_devices == 'process':
+            # the devices in their own process, on a bus of this run's own (a free port)
+            link = str(imu_link or 'imu_pty')
+            bus = {'can.interface': INTERFACE, 'can.channel': str(can_port or free_port())}
+            doc['/sim_devices'] = {'ros__parameters': nest(runner_parameters(
+                scenario, overrides={**bus, 'imu_link': link,
+                                     'realtime_priority': realtime_priority}))}
+            # the bridge as on the rig: no simulated world in its process, ground contact
+            # from the devices' world
+            bridge.update(bus, simulated_devices=False, publish_ground_contact=False)
+            bridge['serial.port'] = link
         doc['/hardware_bridge'] = {'ros__parameters': nest(runner_parameters(
-            scenario, stats_path=str(stats_path or ''),
-            # the first SYNC once controller, gait_phase and recorder are matched
-            overrides={'start.joint_states_subscribers': 3,
-                       'realtime_priority': realtime_priority}))}
+            scenario, stats_path=str(stats_path or ''), overrides=bridge))}
     else:
         doc['/sim_plant'] = {'ros__parameters': nest(plant)}
     return doc
@@ -387,12 +403,18 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
               realtime_priority: int = DEFAULT_RT_PRIORITY,
               pauses: list[PauseSchedule] | None = None,
               progress: RunProgress | None = None,
-              compose: str | None = None) -> dict[str, Any]:
+              compose: str | None = None,
+              sim_devices: str = 'process') -> dict[str, Any]:
     """Run the graph; returns paths and timing.  Children are always stopped.  ``pauses``
     stop nodes for a while during the run (fault injection; the measured pauses are in the
     result's ``pauses``).  ``progress`` is fed the nodes' new log lines while the run runs.
     ``compose``: which nodes share a process (:mod:`csea_ros.cli.compose`; None = the default
-    of the mode); ValueError for a bad one, before anything starts."""
+    of the mode); ValueError for a bad one, before anything starts.  ``sim_devices`` (bridge
+    scenarios): ``process`` = the simulated EPOS and IMU in a ``sim_devices`` process of their
+    own on the loopback CAN bus ``csea_udp`` (the bridge's CPU and timing are its own, as on
+    the rig), ``bridge`` = inside the bridge's process on python-can's virtual bus."""
+    if sim_devices not in SIM_DEVICES:
+        raise ValueError(f'sim_devices: one of {SIM_DEVICES}, got {sim_devices!r}')
     out_dir.mkdir(parents=True, exist_ok=True)
     mcap = out_dir / 'run.mcap'
     if scenario.plant == 'bridge':
@@ -408,7 +430,8 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         known = {k: v for k, v in topics.items() if v}
         topics = {**known, **{k: '' for k, v in topics.items() if not v}}
     stats = out_dir / 'plant_timing.json'
-    doc = graph_params(scenario, mode, mcap, topics, stats, realtime_priority)
+    doc = graph_params(scenario, mode, mcap, topics, stats, realtime_priority,
+                       sim_devices=sim_devices, imu_link=out_dir / 'imu_pty')
     if any(v == '' for v in topics.values()):
         del doc['/recorder']['ros__parameters']['types']
     params_file = out_dir / 'params.yaml'
@@ -441,6 +464,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         return sum(n in ('reference', 'impedance_controller', 'gait_phase')
                    for n in group.nodes)
     children: list[Child] = []
+    devices: Child | None = None  # the bridge's simulated devices in a process of their own
     injected: list[dict[str, Any]] = []
     t0 = time.monotonic()
     try:
@@ -457,6 +481,11 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                 wait_log(by_group[recorder_group], 'recording', t0 + 30.0, children)
             for g, c in by_group.items():
                 wait_log(c, READY_LOG, t0 + 30.0, children, count=ready_lines(g))
+            if sim_devices == 'process':
+                devices = start_child('sim_devices', 'csea_ros.nodes.sim_devices_node',
+                                      params_file, out_dir, env)
+                children.append(devices)
+                wait_log(devices, SIM_UP_LOG, t0 + 30.0, children)
             time.sleep(BRIDGE_SETTLE_S)  # discovery among the waiting nodes
             plant = start(plant_group)
             children.insert(0, plant)
@@ -485,7 +514,14 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         done = [0] * len(pauses)
         loop_start: float | None = None
         follow = {c.name: LogFollower(c.log_path) for c in children} if progress else {}
-        while plant.proc.poll() is None:
+        def running() -> bool:
+            if devices is None:
+                return plant.proc.poll() is None
+            if devices.proc.poll() is not None:
+                raise RunError(f'sim_devices exited with status {devices.proc.returncode} '
+                               f'before the run ended:\n{devices.tail()}', EXIT_INPUT)
+            return RUN_OVER_LOG not in devices.tail(20)
+        while running():
             for name, f in follow.items():
                 progress.feed(name, f.lines())  # type: ignore[union-attr]
             if pauses and loop_start is None and any(
@@ -501,7 +537,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                                          'pause_s': length})
                         done[i] += 1
             sample_cpu(children, cpu)
-            for c in children[1:]:
+            for c in children[1:] if devices is None else children:
                 if c.proc.poll() is not None:
                     raise RunError(f'{c.name} exited with status {c.proc.returncode} before the '
                                    f'run ended:\n{c.tail()}', EXIT_INPUT)
@@ -512,8 +548,11 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         wall = time.monotonic() - t0
         for name, f in follow.items():
             progress.feed(name, f.lines())  # type: ignore[union-attr]
+        if devices is not None:  # the bridge first: its orderly shutdown talks to the drive
+            sample_cpu(children, cpu)
+            stop_children([plant])
         if plant.proc.returncode != 0:
-            raise RunError(f'{plant_name} exited with status {plant.proc.returncode}:\n'
+            raise RunError(f'{plant.name} exited with status {plant.proc.returncode}:\n'
                            f'{plant.tail()}', EXIT_INPUT)
         if progress is not None:
             progress.finished()
@@ -532,7 +571,8 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                                           'cpu_percent': 100.0 * c / a if a > 0 else None}
                                       for n, (c, a) in cpu.items()},
                               'pauses': injected,
-                              'processes': [g.name for g in groups]}
+                              'processes': [g.name for g in groups]
+                              + (['sim_devices'] if devices is not None else [])}
     if stats is not None and stats.is_file():
         result['plant_timing'] = json.loads(stats.read_text())
     return result
@@ -575,6 +615,10 @@ def main(argv: list[str] | None = None) -> int:
                     'own), rt (plant + impedance_controller), all, or groups such as '
                     '"plant+impedance_controller,reference+gait_phase" ("," between processes, '
                     f'"+" within one); default per mode: {DEFAULT_COMPOSE}')
+    ap.add_argument('--sim-devices', choices=SIM_DEVICES, default='process',
+                    help='bridge scenarios: the simulated EPOS and IMU in a process of their own '
+                    'on the loopback CAN bus csea_udp (process, default: the bridge as on the '
+                    'rig) or inside the bridge on the virtual bus (bridge)')
     ap.add_argument('--no-plot', action='store_true')
     ap.add_argument('--quiet', action='store_true',
                     help='no progress while the run runs (a live line on a terminal, a plain '
@@ -604,7 +648,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             result = run_graph(scenario, out, mode, args.record, args.timeout,
                                realtime_priority=args.rt_priority, pauses=pauses,
-                               progress=progress, compose=args.compose)
+                               progress=progress, compose=args.compose,
+                               sim_devices=args.sim_devices)
         finally:
             progress.close()
         summary, log, run = analyse(result['mcap'], scenario)

@@ -37,6 +37,7 @@ NAME = 'knee_container'
 COMPOSABLE = {
     'sim_plant': 'csea_ros.nodes.sim_plant_node',
     'hardware_bridge': 'csea_ros.nodes.hardware_bridge_node',
+    'sim_devices': 'csea_ros.nodes.sim_devices_node',
     'reference': 'csea_ros.nodes.reference_node',
     'impedance_controller': 'csea_ros.nodes.impedance_controller_node',
     'gait_phase': 'csea_ros.nodes.gait_phase_node',
