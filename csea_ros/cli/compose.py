@@ -25,7 +25,7 @@ PRESETS = {
 }
 #: the arrangement per mode when --compose is not given (benchmarks/bench_compose.py:
 #: separate and composed side by side; see the README's benchmark table for the figures)
-DEFAULT = {'lockstep': 'none', 'realtime': 'none'}
+DEFAULT = {'lockstep': 'all', 'realtime': 'none'}
 
 
 @dataclass(frozen=True)

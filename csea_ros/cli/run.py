@@ -460,9 +460,13 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     def start(group: Group) -> Child:
         return start_group(group, params_file, out_dir, env, nice=nice(group))
 
-    def ready_lines(group: Group) -> int:  # one per node with a ready marker
-        return sum(n in ('reference', 'impedance_controller', 'gait_phase')
-                   for n in group.nodes)
+    def ready_lines(group: Group) -> int:
+        """Ready lines to wait for before the bridge starts: one per node with a ready marker,
+        except the reference's when the controller it waits for starts with the bridge."""
+        waits = {'reference', 'impedance_controller', 'gait_phase'}
+        if 'impedance_controller' in plant_group.nodes:
+            waits.discard('reference')
+        return sum(n in waits for n in group.nodes)
     children: list[Child] = []
     devices: Child | None = None  # the bridge's simulated devices in a process of their own
     injected: list[dict[str, Any]] = []

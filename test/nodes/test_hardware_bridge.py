@@ -422,10 +422,14 @@ def test_runner_parameters_for_the_bridge_scenarios() -> None:
 
 
 @pytest.mark.flaky(reruns=2)  # a VM freeze of the whole machine: see requirements
-def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_path) -> None:
+@pytest.mark.parametrize('sim_devices', ['process', 'bridge'])
+def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(
+        tmp_path, sim_devices: str) -> None:
     """``csea-run --scenario bench_sine_bridge`` (3 periods of the 0.5 Hz, 10 deg sine, 250 Hz,
     see the scenario file): reference + impedance_controller + gait_phase + recorder +
-    hardware_bridge (simulated EPOS on the virtual CAN bus, SimRazor on a pty), real time; the
+    hardware_bridge with the simulated EPOS and the SimRazor (pty) in a ``sim_devices`` process
+    of their own on the loopback CAN bus csea_udp (``process``, csea-run's default) or inside
+    the bridge on python-can's virtual bus (``bridge``), real time; the
     summary's max knee error (the plant's true knee angle against the reference, analysed
     period only) is that of the in-process loop (same scenario: 50 Hz IMU model, 640000-count
     encoder, 250 Hz) plus what the bridge adds:
@@ -445,7 +449,9 @@ def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_pat
         the simulated plant, is frozen; or the largest gap between consecutive commands, a
         controller outage: the bridge holds the last torque, its watchdog is 0.3 s) the
         reference moves A w g; g capped at 0.3 s.  Not a speed assertion: the stall only
-        widens the bound (this VM shows 80-100 ms stalls even when idle).
+        widens the bound (this VM shows 80-100 ms stalls even when idle).  With the devices
+        in their own process a stall of that process delays the TPDOs, which the bridge sees
+        as its own period overrun (it waits for them): the same g.
     """
     import json
 
@@ -459,7 +465,8 @@ def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_pat
     assert sc.plant == 'bridge' and sc.params.controller.rate_hz == 250.0
     out = tmp_path / 'run'
     cmd = [sys.executable, '-m', 'csea_ros.cli.run', '--scenario', 'bench_sine_bridge',
-           '--set', 'cycles=3', '--out', str(out), '--no-plot', '--timeout', '90']
+           '--set', 'cycles=3', '--out', str(out), '--no-plot', '--timeout', '90',
+           '--sim-devices', sim_devices]
     r = subprocess.run(cmd, env=node_env(domain_id()), capture_output=True, text=True,
                        timeout=150, cwd=REPO)
     summary = json.loads((out / 'summary.json').read_text())
@@ -467,6 +474,7 @@ def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(tmp_pat
     print(r.stdout[-1500:], json.dumps(timing))
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert summary['graph']['plant'] == 'bridge' and summary['graph']['mode'] == 'realtime'
+    assert ('sim_devices' in summary['graph']['processes']) is (sim_devices == 'process')
     assert summary['stable'] and summary['cycles'] >= 1
     # no latched safe state (a freeze of the bridge itself does not age commands: InputAge)
     assert timing['faults'] == {}, timing['faults']
