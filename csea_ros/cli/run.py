@@ -1,7 +1,9 @@
-"""csea-run: run a scenario through the ROS graph (every node a separate process) and analyse it.
+"""csea-run: run a scenario through the ROS graph (its nodes in separate or shared processes) and
+analyse it.
 
     csea-run --scenario thesis_sim [--set key=value ...] [--seed N] [--out DIR] [--json PATH]
-             [--mode lockstep|realtime] [--record TOPIC ...] [--timeout S] [--quiet]
+             [--mode lockstep|realtime] [--compose GROUPS] [--sim-devices process|bridge]
+             [--record TOPIC ...] [--timeout S] [--quiet]
     ros2 run csea_ros run --scenario thesis_sim
 
 Starts ``sim_plant``, ``reference``, ``impedance_controller``, ``gait_phase`` and ``recorder``
@@ -22,6 +24,16 @@ pty, both in the bridge's process) in place of ``sim_plant``, always in real tim
 refuses sim time): the other nodes and the recorder start first, the bridge last (once every
 node has logged its ready marker); the bridge ends the run (exit 0) after the scenario's
 duration, and also writes ``plant_timing.json``.  ``/diagnostics`` is recorded too.
+
+With ``--sim-devices process`` (the default) the bridge's simulated devices run in a
+``sim_devices`` process of their own on the loopback CAN bus ``csea_udp`` (a free port per run)
+and the bridge opens the IMU's pty through ``DIR/imu_pty``; the devices end the run (their log
+line ``simulated run finished``) and the bridge is stopped first.
+
+``--compose GROUPS`` (:mod:`csea_ros.cli.compose`) puts nodes into shared ``knee_container``
+processes (:mod:`csea_ros.nodes.container`); the nodes and topics stay the same.  A group is
+named ``a+b`` (its log ``a+b.log``, its CPU in the summary); ``--pause NODE`` stops the whole
+process the node is in.
 
 Sweep scenarios (``bench_sine``, ``bench_gait``) run the scenario's own single value (the value
 in its ``reference`` section, changed with ``--set``); ``csea-sim`` runs the sweeps in process.

@@ -40,3 +40,19 @@ def test_priority_one_or_off_leaves_the_reference_at_normal_priority() -> None:
                            Path('/tmp/x.mcap'), dict(TOPIC_TYPES), realtime_priority=prio)
         assert doc['/reference']['ros__parameters']['realtime_priority'] == 0
         assert doc['/impedance_controller']['ros__parameters']['realtime_priority'] == prio
+
+
+def test_devices_in_their_own_process_share_a_loopback_bus_with_the_bridge() -> None:
+    doc = graph_params(load_scenario('bench_sine_bridge', [('cycles', 1)]), 'realtime',
+                       Path('/tmp/x.mcap'), dict(TOPIC_TYPES), realtime_priority=42,
+                       sim_devices='process', imu_link=Path('/tmp/run/imu_pty'), can_port=47000)
+    dev = doc['/sim_devices']['ros__parameters']
+    bridge = doc['/hardware_bridge']['ros__parameters']
+    for section in (dev, bridge):
+        assert section['can'] == {**section['can'], 'interface': 'csea_udp', 'channel': '47000'}
+    assert dev['imu_link'] == bridge['serial']['port'] == '/tmp/run/imu_pty'
+    # the bridge as on the rig: no simulated world inside, contact from the devices' world
+    assert bridge['simulated_devices'] is False and bridge['publish_ground_contact'] is False
+    assert dev['realtime_priority'] == bridge['realtime_priority'] == 42
+    # the same device description on both sides of the bus
+    assert dev['drive'] == bridge['drive'] and dev['control_rate_hz'] == bridge['control_rate_hz']
