@@ -37,7 +37,7 @@ DIAG_LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 # rclpy's console format "[WARN] [1734...] [node]: text", Python warnings and tracebacks
 LOG_PROBLEM = re.compile(r'\[(WARN|WARNING|ERROR|FATAL)\]|Traceback|\bWarning:|\bError:')
 NODE_LOGS = ('sim_plant', 'hardware_bridge', 'reference', 'impedance_controller',
-             'gait_phase', 'recorder')
+             'gait_phase', 'recorder', 'sim_devices')
 
 STYLE = """
 body { font-family: sans-serif; margin: 1.5em; color: #222; max-width: 1300px; }

@@ -188,14 +188,16 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     doc['/reference']['ros__parameters']['realtime_priority'] = (
         0 if lockstep or realtime_priority <= 1 else realtime_priority - 1)
     if scenario.plant == 'bridge':
-        from ..hardware.can_udp import INTERFACE, free_port
+        from ..hardware.can_udp import DEFAULT_GROUP, INTERFACE, free_port
         from ..nodes.hardware_bridge_node import runner_parameters
         # the first SYNC once controller, gait_phase and recorder are matched
         bridge = {'start.joint_states_subscribers': 3, 'realtime_priority': realtime_priority}
         if sim_devices == 'process':
             # the devices in their own process, on a bus of this run's own (a free port)
             link = str(imu_link or 'imu_pty')
-            bus = {'can.interface': INTERFACE, 'can.channel': str(can_port or free_port())}
+            # GROUP:PORT, not a bare port: a params file or -p would read that as an integer
+            bus = {'can.interface': INTERFACE,
+                   'can.channel': f'{DEFAULT_GROUP}:{can_port or free_port()}'}
             doc['/sim_devices'] = {'ros__parameters': nest(runner_parameters(
                 scenario, overrides={**bus, 'imu_link': link,
                                      'realtime_priority': realtime_priority}))}
@@ -326,7 +328,7 @@ def start_group(group: Group, params_file: Path, log_dir: Path, env: dict[str, s
 
 # the node names of a csea-run graph (what a second launch on the same domain would meet)
 GRAPH_NODE_NAMES = ('sim_plant', 'hardware_bridge', 'reference', 'impedance_controller',
-                    'gait_phase', 'recorder')
+                    'gait_phase', 'recorder', 'sim_devices')
 
 
 def running_graph_nodes(env: dict[str, str], discovery_s: float = 0.7) -> list[str]:
@@ -581,6 +583,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                            f'{recorder.tail()}', EXIT_INPUT)
     finally:
         stop_children(children)  # no-op for stopped ones; kills whatever is left
+        split_group_logs(out_dir, groups)
     result: dict[str, Any] = {'mcap': mcap, 'params_file': params_file, 'wall_time_s': wall,
                               'real_time_factor': duration / wall if wall > 0 else math.inf,
                               'cpu': {n: {'cpu_s': c, 'alive_s': a,
@@ -592,6 +595,24 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     if stats is not None and stats.is_file():
         result['plant_timing'] = json.loads(stats.read_text())
     return result
+
+
+def split_group_logs(log_dir: Path, groups: list[Group]) -> None:
+    """One log per node also for composed nodes: ``<node>.log`` gets the lines of
+    ``<group>.log`` that name the node (ROS log lines ``[LEVEL] [time] [node]: ...``, our
+    ``[node] error: ...``); lines that name no node (a traceback) stay in the group's log only."""
+    for g in groups:
+        if not g.composed:
+            continue
+        try:
+            text = (log_dir / f'{g.name}.log').read_text(encoding='utf-8', errors='replace')
+        except OSError:
+            continue
+        lines = text.splitlines(keepends=True)
+        for node in g.nodes:
+            tags = (f'] [{node}]: ', f'[{node}] ')
+            mine = [ln for ln in lines if tags[0] in ln or ln.startswith(tags[1])]
+            (log_dir / f'{node}.log').write_text(''.join(mine), encoding='utf-8')
 
 
 def analyse(mcap: Path, scenario: Scenario) -> tuple[dict, RunLog, Any]:

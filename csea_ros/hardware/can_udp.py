@@ -15,7 +15,8 @@ and hands each bus its own frames back.  This bus is the same idea restricted to
 * a frame is 16 bytes (big endian): arbitration id (32 bit), flags (extended, remote, error
   frame), DLC, 8 data bytes, 2 reserved; classic CAN only (no FD).
 
-The channel is ``PORT`` or ``GROUP:PORT`` (default group 239.255.67.83).  Two graphs on one
+The channel is ``GROUP:PORT`` or ``PORT`` (default group 239.255.67.83; write the group in a
+params file or a ``-p``, where a bare port would be read as an integer).  Two graphs on one
 machine need different ports: ``csea-run`` takes a free one per run.  Delivery is what UDP on
 loopback gives: in order and lossless in practice unless a receiver's socket buffer overflows
 (a stalled process), which a real CAN controller's receive FIFO would do too.

@@ -49,7 +49,8 @@ def test_devices_in_their_own_process_share_a_loopback_bus_with_the_bridge() -> 
     dev = doc['/sim_devices']['ros__parameters']
     bridge = doc['/hardware_bridge']['ros__parameters']
     for section in (dev, bridge):
-        assert section['can'] == {**section['can'], 'interface': 'csea_udp', 'channel': '47000'}
+        assert section['can'] == {**section['can'], 'interface': 'csea_udp',
+                                  'channel': '239.255.67.83:47000'}
     assert dev['imu_link'] == bridge['serial']['port'] == '/tmp/run/imu_pty'
     # the bridge as on the rig: no simulated world inside, contact from the devices' world
     assert bridge['simulated_devices'] is False and bridge['publish_ground_contact'] is False

@@ -21,7 +21,7 @@ from csea_msgs.srv import ResetFault  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from test_hardware_bridge import BRIDGE_ARGS, Probe, _running, bridge_cmd, wait_for  # noqa: E402
 
-from csea_ros.hardware.can_udp import free_port  # noqa: E402
+from csea_ros.hardware.can_udp import DEFAULT_GROUP, free_port  # noqa: E402
 
 DEVICE_ARGS = {k: v for k, v in BRIDGE_ARGS.items() if k != 'publish_ground_contact'}
 
@@ -32,7 +32,7 @@ def _cmd(module: str, args: dict[str, str]) -> list[str]:
 
 @contextlib.contextmanager
 def split(tmp: Path) -> Iterator[Probe]:
-    domain, port, link = domain_id(), str(free_port()), str(tmp / 'imu_pty')
+    domain, port, link = domain_id(), f'{DEFAULT_GROUP}:{free_port()}', str(tmp / 'imu_pty')
     bus = {'can.interface': 'csea_udp', 'can.channel': port}
     env = node_env(domain)
     devices = subprocess.Popen(_cmd('csea_ros.nodes.sim_devices_node',
