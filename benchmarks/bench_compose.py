@@ -18,7 +18,10 @@ one), one after the other, alternating, so that both see the same machine:
   in-process loop's, latched faults, CPU per process (the devices' process listed apart);
   beside it the floor as above;
 * **lockstep thesis_sim with recording**, every sample kept: the loop's real-time factor and
-  the wall time of ``csea-run`` from start to its printed summary (``make sim`` without make).
+  the wall time of ``csea-run`` from start to its printed summary (``make sim`` without make);
+* **the SYNC round trip** that paces the bridge's loop (no ROS): ``EposDriver.cycle()`` (RPDO +
+  SYNC out, the two TPDOs back) against a SimEpos in this process on the virtual bus and in
+  another process on ``csea_udp``, back to back, p50/p99/max.
 
 Each figure carries ``/proc/loadavg`` at its start and end (other jobs share this 2-core
 machine).  Prints a table and writes ``benchmarks/results/compose.json`` (``--out``).
@@ -153,6 +156,67 @@ def lockstep(compose: str, cycles: float) -> dict:
     return row
 
 
+ROUND_TRIP_CHILD = r'''
+import sys
+from csea_ros.hardware.plant_shaft import PlantShaft
+from csea_ros.hardware.sim_epos import SimEpos
+from csea_ros.model.scenario import load_scenario
+from csea_ros.model.simulation import prepare_run
+shaft = PlantShaft.from_setup(prepare_run(load_scenario('bench_hold')))
+drive = SimEpos(sys.argv[1], shaft, interface=sys.argv[2]).start()
+print('up', flush=True)
+sys.stdin.read()
+drive.stop()
+'''
+
+
+def sync_round_trip(cycles: int) -> list[dict]:
+    """cycle() times against the simulated drive in this process and in another one."""
+    import numpy as np
+
+    from csea_ros.hardware.can_udp import DEFAULT_GROUP, free_port
+    from csea_ros.hardware.epos import EposConfig, EposDriver
+    from csea_ros.hardware.plant_shaft import PlantShaft
+    from csea_ros.hardware.sim_epos import SimEpos
+    from csea_ros.model.simulation import prepare_run
+    rows = []
+    for where, interface in (('same process', 'virtual'), ('other process', 'csea_udp')):
+        channel = (f'bench-rt-{os.getpid()}' if interface == 'virtual'
+                   else f'{DEFAULT_GROUP}:{free_port()}')
+        load0 = loadavg()
+        child = local = None
+        if interface == 'virtual':
+            shaft = PlantShaft.from_setup(prepare_run(load_scenario('bench_hold')))
+            local = SimEpos(channel, shaft).start()
+        else:
+            child = subprocess.Popen([sys.executable, '-c', ROUND_TRIP_CHILD, channel,
+                                      interface], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     text=True, env={**os.environ, 'PYTHONPATH': str(ROOT)})
+            assert child.stdout is not None and child.stdout.readline().strip() == 'up'
+        driver = EposDriver(EposConfig(channel=channel, interface=interface,
+                                       heartbeat_consumer_time_s=0.5, feedback_timeout_s=0.1,
+                                       max_missed_feedback=50))
+        try:
+            driver.bring_up()
+            times = []
+            for _ in range(cycles):
+                t0 = time.perf_counter()
+                driver.cycle(0.0)
+                times.append(time.perf_counter() - t0)
+        finally:
+            driver.close()
+            if local is not None:
+                local.stop()
+            if child is not None:
+                child.communicate(timeout=10)
+        us = np.asarray(times) * 1e6
+        rows.append({'where': where, 'interface': interface, 'cycles': cycles,
+                     'cycle_us': {'p50': float(np.percentile(us, 50)),
+                                  'p99': float(np.percentile(us, 99)), 'max': float(us.max())},
+                     'load_average': load0 + loadavg()})
+    return rows
+
+
 def _f(x: Any, fmt: str = '.2f') -> str:
     return 'n/a' if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
         format(x, fmt)
@@ -181,6 +245,11 @@ def report(out: dict) -> None:
               f"{r['faults_latched'] or 'none'}, load {r['load_average'][0]}.."
               f"{r['load_average'][3]}")
         print(f"    CPU % per process: {r['cpu_percent']}")
+    for r in out.get('sync_round_trip', []):
+        c = r['cycle_us']
+        print(f"SYNC round trip (EposDriver.cycle), simulated drive in the {r['where']} "
+              f"({r['interface']}): p50 {c['p50']:.0f} us p99 {c['p99']:.0f} us max "
+              f"{c['max']:.0f} us, load {r['load_average'][0]}..{r['load_average'][3]}")
     for r in out['lockstep']:
         print(f"lockstep thesis_sim {r['cycles']:g} cycles, {r['compose']:>4}: loop RTF "
               f"{_f(r['real_time_factor_loop'])}, csea-run to the printed summary "
@@ -197,17 +266,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--out', type=Path, default=ROOT / 'benchmarks' / 'results' / 'compose.json')
     ap.add_argument('--repeat', type=int, default=None,
                     help='runs per arrangement (default: 1 short, 2 full)')
-    ap.add_argument('--only', choices=('realtime', 'bridge', 'lockstep'), action='append',
+    ap.add_argument('--only', choices=('realtime', 'bridge', 'lockstep', 'round_trip'),
+                    action='append',
                     default=None, help='only these sections (may be repeated)')
     args = ap.parse_args(argv)
     short = args.short
     repeat = args.repeat or (1 if short else 2)
-    sections = args.only or ['realtime', 'bridge', 'lockstep']
+    sections = args.only or ['realtime', 'bridge', 'lockstep', 'round_trip']
     out: dict[str, Any] = {
         'mode': 'short' if short else 'full', 'repeat': repeat,
         'machine': {'nproc': os.cpu_count(), 'python': platform.python_version(),
                     'platform': platform.platform()},
-        'realtime_sim_plant': [], 'bridge': [], 'lockstep': []}
+        'realtime_sim_plant': [], 'bridge': [], 'lockstep': [], 'sync_round_trip': []}
     for _ in range(repeat):
         for compose in ('none', 'rt'):
             if 'realtime' in sections:
@@ -220,6 +290,9 @@ def main(argv: list[str] | None = None) -> int:
             for compose in ('none', 'rt', 'all'):
                 out['lockstep'].append(lockstep(compose, 3 if short else 20))
                 print(json.dumps(out['lockstep'][-1]), flush=True)
+        if 'round_trip' in sections:
+            out['sync_round_trip'] += sync_round_trip(1000 if short else 5000)
+            print(json.dumps(out['sync_round_trip'][-2:]), flush=True)
     report(out)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + '\n', encoding='utf-8')
