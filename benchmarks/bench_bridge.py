@@ -74,7 +74,9 @@ def closed_loop(rates: list[float], cycles: float) -> list[dict]:
                                                  ('params.controller.rate_hz', rate)])
         load0 = os.getloadavg()[0]
         with tempfile.TemporaryDirectory(prefix='bench_bridge_') as tmp:
-            res = run_graph(sc, Path(tmp) / 'run', 'realtime')
+            # the devices in the bridge's process, as these figures always were (bench_compose
+            # measures them in a process of their own)
+            res = run_graph(sc, Path(tmp) / 'run', 'realtime', sim_devices='bridge')
             summary, _log, run = analyse(res['mcap'], sc)
         t = res.get('plant_timing') or {}
         row = {

@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='bench_graph_') as tmp:
         sc = load_scenario('thesis_sim', [('cycles', args.rt_cycles)])
         t0 = time.monotonic()
-        rt = run_graph(sc, Path(tmp) / 'rt', 'realtime')
+        rt = run_graph(sc, Path(tmp) / 'rt', 'realtime', compose='none')
         summary, _log, run = analyse(rt['mcap'], sc)
         timing = rt['plant_timing']
         out['realtime'] = {
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
             'knee_error_max_deg': summary['knee_error_max_deg']['all'],
         }
         sc = load_scenario('thesis_sim', [('cycles', args.lockstep_cycles)])
-        ls = run_graph(sc, Path(tmp) / 'ls', 'lockstep')
+        ls = run_graph(sc, Path(tmp) / 'ls', 'lockstep', compose='none')  # as documented
         lt = ls['plant_timing']
         out['lockstep'] = {
             'duration_s': sc.run_duration_s, 'steps': lt.get('steps'),
