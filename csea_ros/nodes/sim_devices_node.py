@@ -19,8 +19,10 @@ the analysis pairs each joint state with the first truth after it), and ``ground
 (the scenario's contact; on change and every 20 ms).  Service ``~/inject``
 (csea_msgs/srv/ResetFault, the request's ``reason`` is the command): the bridge's
 ``~/sim/inject`` commands.  After ``sim.duration_s`` of plant time (> 0) it logs ``simulated
-run finished`` and carries on, as powered hardware does: csea-run then stops the bridge first
-(its orderly shutdown still talks to the drive), then this node.  Exit codes as every node.
+run finished`` (by the wall clock ``RUN_END_GRACE_S`` after the length when the plant's time
+stopped: a drive without SYNCs) and carries on, as powered hardware does: csea-run then stops
+the bridge first (its orderly shutdown still talks to the drive), then this node.  Exit codes
+as every node.
 """
 from __future__ import annotations
 
@@ -50,6 +52,8 @@ from .hardware_bridge_node import (
 from .sim_plant_node import ground_truth_message
 
 NODE_NAME = 'sim_devices'
+#: a run ends by the wall clock at most this long after its length (as the bridge's own)
+RUN_END_GRACE_S = 2.0
 #: logged once the plant has run sim.duration_s (csea-run ends the run on it)
 RUN_OVER_LOG = 'simulated run finished'
 #: logged once the devices answer (csea-run starts the bridge after it)
@@ -96,6 +100,7 @@ class SimDevicesNode(Node):
         self.link = str(self.get_parameter('imu_link').value).strip()
         self.finished = False
         self.run_over = False
+        self._first_sync: float | None = None  # monotonic time of the first SYNC
         self.exit_status = 0
         self.linger_s = 0.3
         qos = reliable(100)
@@ -110,6 +115,10 @@ class SimDevicesNode(Node):
         self.sim.start()
         self._link_pty()
         self.create_service(ResetFault, '~/inject', self._on_inject)
+        if self.duration_s > 0:
+            from rclpy.clock import Clock, ClockType
+            self.create_timer(0.5, self._check_wall_clock,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'{UP_LOG}: EPOS node {cfg.epos.node_id} on {UDP_INTERFACE} '
             f'{cfg.epos.channel}, IMU {self.sim.razor_port}'
@@ -129,6 +138,8 @@ class SimDevicesNode(Node):
         and the end of the run."""
         if self.finished:  # closing
             return
+        if self._first_sync is None:
+            self._first_sync = time.monotonic()
         stamp = time.time_ns()
         sampled = self.sim.shaft.sampled()
         k = sampled[0]
@@ -146,6 +157,18 @@ class SimDevicesNode(Node):
             self.run_over = True
             self.get_logger().info(f'{RUN_OVER_LOG} after {self.sim.shaft.time_s:.3f} s '
                                    f'({self.sim.shaft.steps} SYNCs)')
+
+    def _check_wall_clock(self) -> None:
+        """A drive that stops getting SYNCs (a fault, a dead bridge) stops the plant's time:
+        the run still ends RUN_END_GRACE_S of wall time after its length."""
+        t0 = self._first_sync
+        if self.run_over or t0 is None or \
+                time.monotonic() - t0 < self.duration_s + RUN_END_GRACE_S:
+            return
+        self.run_over = True
+        self.get_logger().error(f'{RUN_OVER_LOG} by the wall clock after '
+                                f'{time.monotonic() - t0:.1f} s with the plant at '
+                                f'{self.sim.shaft.time_s:.3f} s')
 
     def _on_inject(self, request: ResetFault.Request, response: ResetFault.Response
                    ) -> ResetFault.Response:
