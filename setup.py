@@ -24,6 +24,8 @@ EXECUTABLES = {
     'impedance_controller': 'csea_ros.nodes.impedance_controller_node:main',
     'sim_plant': 'csea_ros.nodes.sim_plant_node:main',
     'hardware_bridge': 'csea_ros.nodes.hardware_bridge_node:main',
+    'knee_container': 'csea_ros.nodes.container:main',
+    'sim_devices': 'csea_ros.nodes.sim_devices_node:main',
     'recorder': 'csea_ros.nodes.recorder_node:main',
     'csea-run': 'csea_ros.cli.run:main',
     'csea-analyze': 'csea_ros.cli.analyze:main',
@@ -81,5 +83,7 @@ setup(
     description='Knee CSEA of a gait-assistive orthosis: model, control, ROS 2 nodes, analysis',
     license='Apache-2.0',
     tests_require=['pytest'],
-    entry_points={'console_scripts': [f'{k} = {v}' for k, v in EXECUTABLES.items()]},
+    entry_points={'console_scripts': [f'{k} = {v}' for k, v in EXECUTABLES.items()],
+                  # python-can finds the loopback CAN transport by its interface name
+                  'can.interface': ['csea_udp = csea_ros.hardware.can_udp:UdpCanBus']},
 )

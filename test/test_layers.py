@@ -168,9 +168,15 @@ def test_every_executable_is_a_node_or_a_command():
         layer = module.split('.')[1]
         path = ROOT / (module.replace('.', '/') + '.py')
         assert path.is_file(), (name, target)
-        uses_ros = any(_is_ros_client(t) for _, t, _ in _imports(path, module))
-        # a node is what needs rclpy; a command (cli) that needs it would be a node in disguise
-        assert uses_ros == (layer == 'nodes'), (name, target)
+        imports = [t for _, t, _ in _imports(path, module)]
+        uses_ros = any(_is_ros_client(t) for t in imports)
+        # a node is what needs rclpy (itself, or through the node plumbing: the container); a
+        # command (cli) that needs it would be a node in disguise
+        if layer == 'nodes':
+            assert uses_ros or any(t.startswith('csea_ros.nodes.') for t in imports), \
+                (name, target)
+        else:
+            assert not uses_ros, (name, target)
 
 
 def test_ros_free_layers_import_without_rclpy_at_run_time():

@@ -1,7 +1,9 @@
-"""csea-run: run a scenario through the ROS graph (every node a separate process) and analyse it.
+"""csea-run: run a scenario through the ROS graph (its nodes in separate or shared processes) and
+analyse it.
 
     csea-run --scenario thesis_sim [--set key=value ...] [--seed N] [--out DIR] [--json PATH]
-             [--mode lockstep|realtime] [--record TOPIC ...] [--timeout S] [--quiet]
+             [--mode lockstep|realtime] [--compose GROUPS] [--sim-devices process|bridge]
+             [--record TOPIC ...] [--timeout S] [--quiet]
     ros2 run csea_ros csea-run --scenario thesis_sim
 
 Starts ``sim_plant``, ``reference``, ``impedance_controller``, ``gait_phase`` and ``recorder``
@@ -22,6 +24,16 @@ pty, both in the bridge's process) in place of ``sim_plant``, always in real tim
 refuses sim time): the other nodes and the recorder start first, the bridge last (once every
 node has logged its ready marker); the bridge ends the run (exit 0) after the scenario's
 duration, and also writes ``plant_timing.json``.  ``/diagnostics`` is recorded too.
+
+With ``--sim-devices process`` (the default) the bridge's simulated devices run in a
+``sim_devices`` process of their own on the loopback CAN bus ``csea_udp`` (a free port per run)
+and the bridge opens the IMU's pty through ``DIR/imu_pty``; the devices end the run (their log
+line ``simulated run finished``) and the bridge is stopped first.
+
+``--compose GROUPS`` (:mod:`csea_ros.cli.compose`) puts nodes into shared ``knee_container``
+processes (:mod:`csea_ros.nodes.container`); the nodes and topics stay the same.  A group is
+named ``a+b`` (its log ``a+b.log``, its CPU in the summary); ``--pause NODE`` stops the whole
+process the node is in.
 
 Sweep scenarios (``bench_sine``, ``bench_gait``) run the scenario's own single value (the value
 in its ``reference`` section, changed with ``--set``); ``csea-sim`` runs the sweeps in process.
@@ -55,6 +67,8 @@ import yaml
 from ..analysis.columns import RECORD_TOPICS, run_columns
 from ..model.scenario import Scenario
 from ..model.simulation import RunLog
+from .compose import DEFAULT as DEFAULT_COMPOSE
+from .compose import Group, arrangement, group_of
 from .progress import LogFollower, RunProgress
 from .scenario_args import add_scenario_arguments, scenario_from_args
 
@@ -69,6 +83,10 @@ REALTIME_NICE = 5
 # 50); 0 = normal scheduling.  Without CAP_SYS_NICE the nodes warn and run normally.
 DEFAULT_RT_PRIORITY = 50
 LOCKSTEP_CLOCK_PERIOD_S = 0.01  # /clock at 100 Hz of sim time (rosbag2 plays it at 40 Hz)
+# where a bridge scenario's simulated devices run (run_graph's sim_devices)
+SIM_DEVICES = ('process', 'bridge')
+# csea_ros.nodes.sim_devices_node's log lines (not imported: that module imports rclpy)
+SIM_UP_LOG, RUN_OVER_LOG = 'simulated devices up', 'simulated run finished'
 
 
 class RunError(RuntimeError):
@@ -98,7 +116,8 @@ def child_env(base: dict[str, str] | None = None) -> dict[str, str]:
 
 def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, str],
                  stats_path: Path | None = None,
-                 realtime_priority: int = DEFAULT_RT_PRIORITY) -> dict:
+                 realtime_priority: int = DEFAULT_RT_PRIORITY, sim_devices: str = 'bridge',
+                 imu_link: Path | None = None, can_port: int | None = None) -> dict:
     """The --params-file of a run: the scenario for every node, plus per-node settings.
 
     ``realtime_priority`` (SCHED_FIFO, 0 = off) goes to the plant (or the bridge) and the
@@ -169,12 +188,26 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     doc['/reference']['ros__parameters']['realtime_priority'] = (
         0 if lockstep or realtime_priority <= 1 else realtime_priority - 1)
     if scenario.plant == 'bridge':
+        from ..hardware.can_udp import DEFAULT_GROUP, INTERFACE, free_port
         from ..nodes.hardware_bridge_node import runner_parameters
+        # the first SYNC once controller, gait_phase and recorder are matched
+        bridge: dict[str, Any] = {'start.joint_states_subscribers': 3,
+                                  'realtime_priority': realtime_priority}
+        if sim_devices == 'process':
+            # the devices in their own process, on a bus of this run's own (a free port)
+            link = str(imu_link or 'imu_pty')
+            # GROUP:PORT, not a bare port: a params file or -p would read that as an integer
+            bus = {'can.interface': INTERFACE,
+                   'can.channel': f'{DEFAULT_GROUP}:{can_port or free_port()}'}
+            doc['/sim_devices'] = {'ros__parameters': nest(runner_parameters(
+                scenario, overrides={**bus, 'imu_link': link,
+                                     'realtime_priority': realtime_priority}))}
+            # the bridge as on the rig: no simulated world in its process, ground contact
+            # from the devices' world
+            bridge.update(bus, simulated_devices=False, publish_ground_contact=False)
+            bridge['serial.port'] = link
         doc['/hardware_bridge'] = {'ros__parameters': nest(runner_parameters(
-            scenario, stats_path=str(stats_path or ''),
-            # the first SYNC once controller, gait_phase and recorder are matched
-            overrides={'start.joint_states_subscribers': 3,
-                       'realtime_priority': realtime_priority}))}
+            scenario, stats_path=str(stats_path or ''), overrides=bridge))}
     else:
         doc['/sim_plant'] = {'ros__parameters': nest(plant)}
     return doc
@@ -263,11 +296,14 @@ def _end_with_parent(parent_pid: int) -> None:
 
 
 def start_child(name: str, module: str, params_file: Path, log_dir: Path,
-                env: dict[str, str], extra: list[str] | None = None, nice: int = 0) -> Child:
+                env: dict[str, str], extra: list[str] | None = None, nice: int = 0,
+                args: list[str] | None = None) -> Child:
+    """``python -m module [args] --ros-args --params-file F [extra]`` in its own session,
+    logging to ``log_dir/<name>.log``."""
     log_path = log_dir / f'{name}.log'
     log = open(log_path, 'wb')  # noqa: SIM115 - closed in stop_children
-    cmd = [sys.executable, '-m', module, '--ros-args', '--params-file', str(params_file),
-           *(extra or [])]
+    cmd = [sys.executable, '-m', module, *(args or []), '--ros-args', '--params-file',
+           str(params_file), *(extra or [])]
     parent = os.getpid()
 
     def before_exec() -> None:  # in the child
@@ -279,9 +315,21 @@ def start_child(name: str, module: str, params_file: Path, log_dir: Path,
     return Child(name, proc, log_path, log)
 
 
+def start_group(group: Group, params_file: Path, log_dir: Path, env: dict[str, str],
+                nice: int = 0) -> Child:
+    """One process of the graph: a node's own executable, or ``knee_container`` hosting the
+    group's nodes in their order."""
+    from ..nodes.container import COMPOSABLE
+    if group.composed:
+        return start_child(group.name, 'csea_ros.nodes.container', params_file, log_dir, env,
+                           nice=nice, args=list(group.nodes))
+    return start_child(group.name, COMPOSABLE[group.nodes[0]], params_file, log_dir, env,
+                       nice=nice)
+
+
 # the node names of a csea-run graph (what a second launch on the same domain would meet)
 GRAPH_NODE_NAMES = ('sim_plant', 'hardware_bridge', 'reference', 'impedance_controller',
-                    'gait_phase', 'recorder')
+                    'gait_phase', 'recorder', 'sim_devices')
 
 
 def running_graph_nodes(env: dict[str, str], discovery_s: float = 0.7) -> list[str]:
@@ -344,14 +392,21 @@ def sample_cpu(children: list[Child], into: dict[str, tuple[float, float]]) -> N
         into[c.name] = (cpu_s, alive)
 
 
-def wait_log(child: Child, text: str, deadline: float, children: list[Child]) -> None:
-    """Wait until ``text`` appears in the child's log (or raise if a child died)."""
+def wait_log(child: Child, text: str, deadline: float, children: list[Child],
+             count: int = 1) -> None:
+    """Wait until ``text`` appears ``count`` times in the child's log (a container logs one
+    ready line per node), or raise if a child died."""
     while time.monotonic() < deadline:
         for c in children:
             if c.proc.poll() is not None:
                 raise RunError(f'{c.name} exited with status {c.proc.returncode} at start:\n'
                                f'{c.tail()}', EXIT_INPUT)
-        if text in child.tail(50):
+        try:
+            child.log.flush()
+            found = child.log_path.read_text(encoding='utf-8', errors='replace').count(text)
+        except OSError:
+            found = 0
+        if found >= count:
             return
         time.sleep(0.05)
     raise RunError(f'{child.name} did not start in time:\n{child.tail()}', EXIT_TIMEOUT)
@@ -362,10 +417,19 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
               env: dict[str, str] | None = None, quiet: bool = False,
               realtime_priority: int = DEFAULT_RT_PRIORITY,
               pauses: list[PauseSchedule] | None = None,
-              progress: RunProgress | None = None) -> dict[str, Any]:
+              progress: RunProgress | None = None,
+              compose: str | None = None,
+              sim_devices: str = 'process') -> dict[str, Any]:
     """Run the graph; returns paths and timing.  Children are always stopped.  ``pauses``
     stop nodes for a while during the run (fault injection; the measured pauses are in the
-    result's ``pauses``).  ``progress`` is fed the nodes' new log lines while the run runs."""
+    result's ``pauses``).  ``progress`` is fed the nodes' new log lines while the run runs.
+    ``compose``: which nodes share a process (:mod:`csea_ros.cli.compose`; None = the default
+    of the mode); ValueError for a bad one, before anything starts.  ``sim_devices`` (bridge
+    scenarios): ``process`` = the simulated EPOS and IMU in a ``sim_devices`` process of their
+    own on the loopback CAN bus ``csea_udp`` (the bridge's CPU and timing are its own, as on
+    the rig), ``bridge`` = inside the bridge's process on python-can's virtual bus."""
+    if sim_devices not in SIM_DEVICES:
+        raise ValueError(f'sim_devices: one of {SIM_DEVICES}, got {sim_devices!r}')
     out_dir.mkdir(parents=True, exist_ok=True)
     mcap = out_dir / 'run.mcap'
     if scenario.plant == 'bridge':
@@ -381,7 +445,8 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         known = {k: v for k, v in topics.items() if v}
         topics = {**known, **{k: '' for k, v in topics.items() if not v}}
     stats = out_dir / 'plant_timing.json'
-    doc = graph_params(scenario, mode, mcap, topics, stats, realtime_priority)
+    doc = graph_params(scenario, mode, mcap, topics, stats, realtime_priority,
+                       sim_devices=sim_devices, imu_link=out_dir / 'imu_pty')
     if any(v == '' for v in topics.values()):
         del doc['/recorder']['ros__parameters']['types']
     params_file = out_dir / 'params.yaml'
@@ -397,48 +462,69 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         timeout_s = 60.0 + (40.0 if mode == 'lockstep' else 2.0) * duration
     bridge = scenario.plant == 'bridge'
 
-    def nice(name: str) -> int:
+    plant_name = 'hardware_bridge' if bridge else 'sim_plant'
+    groups = arrangement(compose or DEFAULT_COMPOSE[mode], plant_name)
+    plant_group, recorder_group = group_of(groups, plant_name), group_of(groups, 'recorder')
+
+    def nice(group: Group) -> int:
         """Real time: the nodes off the control path (gait_phase at <= 100 Hz, the recorder with
         its deep reliable queues) yield the CPU to plant, controller and reference."""
-        return REALTIME_NICE if mode != 'lockstep' and name in ('gait_phase', 'recorder') else 0
-    plant_name = 'hardware_bridge' if bridge else 'sim_plant'
+        off_path = all(n in ('gait_phase', 'recorder') for n in group.nodes)
+        return REALTIME_NICE if mode != 'lockstep' and off_path else 0
+
+    def start(group: Group) -> Child:
+        return start_group(group, params_file, out_dir, env, nice=nice(group))
+
+    def ready_lines(group: Group) -> int:
+        """Ready lines to wait for before the bridge starts: one per node with a ready marker,
+        except the reference's when the controller it waits for starts with the bridge."""
+        waits = {'reference', 'impedance_controller', 'gait_phase'}
+        if 'impedance_controller' in plant_group.nodes:
+            waits.discard('reference')
+        return sum(n in waits for n in group.nodes)
     children: list[Child] = []
+    devices: Child | None = None  # the bridge's simulated devices in a process of their own
     injected: list[dict[str, Any]] = []
     t0 = time.monotonic()
     try:
         if bridge:
             # No start handshake in the bridge (its loop runs from construction): everything
-            # else first, the recorder subscribed, then the bridge.
-            for name in NODES[1:]:
-                children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
-                                            out_dir, env, nice=nice(name)))
-            recorder = start_child('recorder', 'csea_ros.nodes.recorder_node',
-                                   params_file, out_dir, env, nice=nice('recorder'))
-            children.append(recorder)
-            wait_log(recorder, 'recording', t0 + 30.0, children)
-            for c in children[:-1]:
-                wait_log(c, READY_LOG, t0 + 30.0, children)
+            # else first, the recorder subscribed, then the bridge (in a group, the bridge
+            # waits for its joint_states subscribers: start.joint_states_subscribers).
+            for g in groups:
+                if g is not plant_group:
+                    children.append(start(g))
+            by_group = dict(zip([g for g in groups if g is not plant_group], children,
+                                strict=True))
+            if recorder_group is not plant_group:
+                wait_log(by_group[recorder_group], 'recording', t0 + 30.0, children)
+            for g, c in by_group.items():
+                wait_log(c, READY_LOG, t0 + 30.0, children, count=ready_lines(g))
+            if sim_devices == 'process':
+                devices = start_child('sim_devices', 'csea_ros.nodes.sim_devices_node',
+                                      params_file, out_dir, env)
+                children.append(devices)
+                wait_log(devices, SIM_UP_LOG, t0 + 30.0, children)
             time.sleep(BRIDGE_SETTLE_S)  # discovery among the waiting nodes
-            plant = start_child(plant_name, 'csea_ros.nodes.hardware_bridge_node',
-                                params_file, out_dir, env)
+            plant = start(plant_group)
             children.insert(0, plant)
         else:
-            plant = start_child('sim_plant', 'csea_ros.nodes.sim_plant_node', params_file,
-                                out_dir, env)
+            plant = start(plant_group)
             children.append(plant)
-            for name in NODES[1:]:
-                children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
-                                            out_dir, env, nice=nice(name)))
+            for g in groups:
+                if g is not plant_group and g is not recorder_group:
+                    children.append(start(g))
             # Last, once the plant's publishers exist, so that the graph already shows the
             # topics whose type it has to discover; the plant does not start before the
             # recorder has subscribed.
-            wait_log(plant, 'steps of', t0 + 30.0, children)
-            recorder = start_child('recorder', 'csea_ros.nodes.recorder_node',
-                                   params_file, out_dir, env, nice=nice('recorder'))
-            children.append(recorder)
+            if recorder_group is not plant_group:
+                wait_log(plant, 'steps of', t0 + 30.0, children)
+                children.append(start(recorder_group))
+        recorder = next(c for c in children if 'recorder' in c.name.split('+'))
         deadline = t0 + timeout_s
         cpu: dict[str, tuple[float, float]] = {}
-        by_name = {c.name: c for c in children}
+        # a pause stops a node's process: every node composed with it stops too
+        by_name = {n: c for c in children for n in c.name.split('+')}
         pauses = list(pauses or [])
         for p in pauses:
             if p.node not in by_name:
@@ -447,7 +533,14 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         done = [0] * len(pauses)
         loop_start: float | None = None
         follow = {c.name: LogFollower(c.log_path) for c in children} if progress else {}
-        while plant.proc.poll() is None:
+        def running() -> bool:
+            if devices is None:
+                return plant.proc.poll() is None
+            if devices.proc.poll() is not None:
+                raise RunError(f'sim_devices exited with status {devices.proc.returncode} '
+                               f'before the run ended:\n{devices.tail()}', EXIT_INPUT)
+            return RUN_OVER_LOG not in devices.tail(20)
+        while running():
             for name, f in follow.items():
                 progress.feed(name, f.lines())  # type: ignore[union-attr]
             if pauses and loop_start is None and any(
@@ -457,12 +550,13 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
                 for i, p in enumerate(pauses):
                     if p.due(time.monotonic() - loop_start, done[i]):
                         t_p, length = pause_child(by_name[p.node], p.pause_s)
-                        injected.append({'node': p.node, 'start_s': t_p - loop_start,
+                        injected.append({'node': p.node, 'process': by_name[p.node].name,
+                                         'start_s': t_p - loop_start,
                                          'start_unix_ns': time.time_ns() - int(length * 1e9),
                                          'pause_s': length})
                         done[i] += 1
             sample_cpu(children, cpu)
-            for c in children[1:]:
+            for c in children[1:] if devices is None else children:
                 if c.proc.poll() is not None:
                     raise RunError(f'{c.name} exited with status {c.proc.returncode} before the '
                                    f'run ended:\n{c.tail()}', EXIT_INPUT)
@@ -473,29 +567,53 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         wall = time.monotonic() - t0
         for name, f in follow.items():
             progress.feed(name, f.lines())  # type: ignore[union-attr]
+        if devices is not None:  # the bridge first: its orderly shutdown talks to the drive
+            sample_cpu(children, cpu)
+            stop_children([plant])
         if plant.proc.returncode != 0:
-            raise RunError(f'{plant_name} exited with status {plant.proc.returncode}:\n'
+            raise RunError(f'{plant.name} exited with status {plant.proc.returncode}:\n'
                            f'{plant.tail()}', EXIT_INPUT)
         if progress is not None:
             progress.finished()
         time.sleep(0.3)  # the recorder drains what is in flight
         sample_cpu(children, cpu)
-        stop_children([c for c in children if c.name != 'recorder'])
+        stop_children([c for c in children if c is not recorder])
         stop_children([recorder], grace_s=20.0)
         if recorder.proc.returncode != 0:
             raise RunError(f'recorder exited with status {recorder.proc.returncode}:\n'
                            f'{recorder.tail()}', EXIT_INPUT)
     finally:
         stop_children(children)  # no-op for stopped ones; kills whatever is left
+        split_group_logs(out_dir, groups)
     result: dict[str, Any] = {'mcap': mcap, 'params_file': params_file, 'wall_time_s': wall,
                               'real_time_factor': duration / wall if wall > 0 else math.inf,
                               'cpu': {n: {'cpu_s': c, 'alive_s': a,
                                           'cpu_percent': 100.0 * c / a if a > 0 else None}
                                       for n, (c, a) in cpu.items()},
-                              'pauses': injected}
+                              'pauses': injected,
+                              'processes': [g.name for g in groups]
+                              + (['sim_devices'] if devices is not None else [])}
     if stats is not None and stats.is_file():
         result['plant_timing'] = json.loads(stats.read_text())
     return result
+
+
+def split_group_logs(log_dir: Path, groups: list[Group]) -> None:
+    """One log per node also for composed nodes: ``<node>.log`` gets the lines of
+    ``<group>.log`` that name the node (ROS log lines ``[LEVEL] [time] [node]: ...``, our
+    ``[node] error: ...``); lines that name no node (a traceback) stay in the group's log only."""
+    for g in groups:
+        if not g.composed:
+            continue
+        try:
+            text = (log_dir / f'{g.name}.log').read_text(encoding='utf-8', errors='replace')
+        except OSError:
+            continue
+        lines = text.splitlines(keepends=True)
+        for node in g.nodes:
+            tags = (f'] [{node}]: ', f'[{node}] ')
+            mine = [ln for ln in lines if tags[0] in ln or ln.startswith(tags[1])]
+            (log_dir / f'{node}.log').write_text(''.join(mine), encoding='utf-8')
 
 
 def analyse(mcap: Path, scenario: Scenario) -> tuple[dict, RunLog, Any]:
@@ -530,6 +648,15 @@ def main(argv: list[str] | None = None) -> int:
                     help='fault injection: stop NODE (SIGSTOP) for S seconds, N times (1), '
                     'EVERY seconds apart (1.37), the first START seconds after the loop starts '
                     '(1.0); may be repeated')
+    ap.add_argument('--compose', default=None, metavar='GROUPS',
+                    help='which nodes share a process (knee_container): none (every node its '
+                    'own), rt (plant + impedance_controller), all, or groups such as '
+                    '"plant+impedance_controller,reference+gait_phase" ("," between processes, '
+                    f'"+" within one); default per mode: {DEFAULT_COMPOSE}')
+    ap.add_argument('--sim-devices', choices=SIM_DEVICES, default='process',
+                    help='bridge scenarios: the simulated EPOS and IMU in a process of their own '
+                    'on the loopback CAN bus csea_udp (process, default: the bridge as on the '
+                    'rig) or inside the bridge on the virtual bus (bridge)')
     ap.add_argument('--no-plot', action='store_true')
     ap.add_argument('--quiet', action='store_true',
                     help='no progress while the run runs (a live line on a terminal, a plain '
@@ -545,6 +672,12 @@ def main(argv: list[str] | None = None) -> int:
         return scenario
     out = args.out or Path('runs') / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     mode = 'realtime' if scenario.plant == 'bridge' else args.mode
+    try:
+        groups = arrangement(args.compose or DEFAULT_COMPOSE[mode],
+                             'hardware_bridge' if scenario.plant == 'bridge' else 'sim_plant')
+    except ValueError as exc:
+        print(f'csea-run: {exc}', file=sys.stderr)
+        return EXIT_INPUT
     if mode != args.mode:
         print(f'csea-run: plant {scenario.plant}: real time (the bridge has no sim time)')
     progress = RunProgress(scenario.run_duration_s, quiet=args.quiet,
@@ -553,7 +686,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             result = run_graph(scenario, out, mode, args.record, args.timeout,
                                realtime_priority=args.rt_priority, pauses=pauses,
-                               progress=progress)
+                               progress=progress, compose=args.compose,
+                               sim_devices=args.sim_devices)
         finally:
             progress.close()
         summary, log, run = analyse(result['mcap'], scenario)
@@ -565,7 +699,7 @@ def main(argv: list[str] | None = None) -> int:
     summary['graph'] = {'mode': mode, 'plant': scenario.plant, 'message_counts': run.message_counts,
                         'complete': run.complete,
                         'plant_timing': result.get('plant_timing'), 'cpu': result.get('cpu'),
-                        'pauses': result.get('pauses')}
+                        'pauses': result.get('pauses'), 'processes': result.get('processes')}
     if mode == 'realtime' and scenario.plant == 'sim_plant' and 'reference_trajectory' in \
             {t.lstrip('/') for t in run.topics}:
         # every plant sample against the recorded reference: a controller stall shows here
@@ -599,7 +733,8 @@ def main(argv: list[str] | None = None) -> int:
               f'{rt["brake_engagements"]} times (actuator error then at most '
               f'{rt["brake_engage_actuator_error_max_deg"] or 0.0:.2f} deg)')
     print(f'  graph ({mode}, {scenario.plant}): wall time {result["wall_time_s"]:.2f} s, '
-          f'real-time factor {result["real_time_factor"]:.2f}')
+          f'real-time factor {result["real_time_factor"]:.2f}; processes: '
+          + ', '.join(g.name for g in groups))
     paths = [out / 'summary.json'] + ([args.json] if args.json else [])
     for p in paths:
         p.parent.mkdir(parents=True, exist_ok=True)

@@ -46,9 +46,9 @@ from ..model.plant_io import axis_angle_quaternion, measured_efforts
 from ..model.scenario import Scenario, load_scenario, parse_set
 from ..model.simulation import RunSetup, prepare_run
 from .common import (
+    Component,
     ModelParameters,
     declare_realtime_priority,
-    main_for,
     reference_specs,
     reliable,
     run_specs,
@@ -74,6 +74,10 @@ SIM_FAULTS = (InjectFault.Request.OVERCURRENT, InjectFault.Request.EMCY,
               InjectFault.Request.HEARTBEAT_LOSS, InjectFault.Request.IMU_GARBAGE,
               InjectFault.Request.IMU_UNPLUG, InjectFault.Request.IMU_HANG,
               InjectFault.Request.BUS_OFF, InjectFault.Request.CLEAR)
+#: buses the simulated EPOS can run on: this process's virtual bus, or the loopback bus between
+#: processes (csea_ros.hardware.can_udp; the simulated devices then may run in a process of
+#: their own, the sim_devices node)
+SIMULATED_INTERFACES = ('virtual', 'csea_udp')
 
 _S, _D, _I, _B, _SA = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
                        ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_BOOL,
@@ -242,9 +246,10 @@ class BridgeConfig:
         if v['watchdog.heartbeat_timeout_s'] <= v['can.heartbeat_period_s']:
             raise ParameterError('watchdog.heartbeat_timeout_s: must exceed '
                                  'can.heartbeat_period_s')
-        if v['simulated_devices'] and v['can.interface'] != 'virtual':
-            raise ParameterError("simulated_devices: needs can.interface 'virtual' (the "
-                                 'simulated EPOS lives on a python-can virtual bus)')
+        if v['simulated_devices'] and v['can.interface'] not in SIMULATED_INTERFACES:
+            raise ParameterError(f'simulated_devices: needs can.interface one of '
+                                 f'{SIMULATED_INTERFACES} (the simulated EPOS runs on a '
+                                 "python-can virtual bus or on csea_udp's loopback bus)")
         if not v['simulated_devices'] and v['can.interface'] == 'virtual':
             raise ParameterError("can.interface 'virtual' without simulated_devices: nothing "
                                  'would answer on the bus')
@@ -338,6 +343,37 @@ def _encoder_lines(scenario: Scenario) -> int:
     return min(max(lines, 16), 7500)
 
 
+def scenario_setup(node: Node, values: dict[str, Any]) -> tuple[RunSetup, Any]:
+    """The simulated devices' run: ``sim.scenario`` (+ ``sim.set``) or, when that is empty,
+    the dotted ``params.* / reference.* / scenario.*`` parameters declared on ``node``
+    (read-only; validated by the model).  (setup, the ModelParameters or None)."""
+    name = str(values['sim.scenario']).strip()
+    if name:
+        try:
+            scenario = load_scenario(name, parse_set(values['sim.set']))
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f'sim.scenario: {exc}') from None
+        return prepare_run(scenario), None
+    specs = system_specs() + reference_specs() + run_specs()
+    params = ModelParameters(node, specs, lambda _n: True,
+                             lambda v: prepare_run(scenario_from_values(v, specs)))
+    return params.model, params
+
+
+def truth_data(setup: RunSetup, shaft: PlantShaft, sampled: tuple[int, Any], period_s: float,
+               stamp: int) -> list[float]:
+    """``sim/ground_truth`` (sim_plant's ``GROUND_TRUTH_FIELDS``): ``sampled`` (the shaft's
+    ``sampled()``, the plant state the simulated drive sampled at its latest SYNC), with
+    ``stamp`` (ns)."""
+    k, s = sampled
+    j = min(k, setup.disturbance.size - 1)
+    sec, nsec = divmod(stamp, 1_000_000_000)
+    return [k * period_s, s.actuator_angle, s.actuator_velocity, s.knee_angle,
+            s.knee_velocity, s.spring_torque, s.load_torque, float(setup.disturbance[j]),
+            s.brake_activation, float(s.locked), shaft.applied_torque_nm, float(k), float(sec),
+            float(nsec)]
+
+
 # -- simulated devices ---------------------------------------------------------------------------
 
 class SimulatedDevices:
@@ -361,7 +397,8 @@ class SimulatedDevices:
                              output_current_limit_ma=cfg.scaling.output_current_limit_ma)
         self.epos = SimEpos(cfg.epos.channel, self.shaft, node_id=cfg.epos.node_id,
                             scaling=truth, cycle_period_s=period,
-                            brake_output_bit=OUTPUT_BITS[cfg.values['brake.output']])
+                            brake_output_bit=OUTPUT_BITS[cfg.values['brake.output']],
+                            interface=cfg.epos.interface)
         self.noise_deg = math.degrees(sc.params.sensors.imu_noise_std_rad)
         self.seed = sc.seed
         self.razor: SimRazor | None = None
@@ -414,7 +451,8 @@ class SimulatedDevices:
             return
         stop = threading.Event()
         self._bus_off = stop
-        self._bus = bus = can.Bus(interface='virtual', channel=self.cfg.epos.channel)
+        self._bus = bus = can.Bus(interface=self.cfg.epos.interface,
+                                  channel=self.cfg.epos.channel)
 
         def run() -> None:  # the CAN controller reporting bus-off, as error frames
             frame = can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True,
@@ -664,18 +702,8 @@ class HardwareBridgeNode(Node):
         self._thread.start()
 
     def _scenario_setup(self) -> RunSetup:
-        name = str(self.values['sim.scenario']).strip()
-        if name:
-            try:
-                scenario = load_scenario(name, parse_set(self.values['sim.set']))
-            except (OSError, ValueError) as exc:
-                raise ParameterError(f'sim.scenario: {exc}') from None
-            return prepare_run(scenario)
-        specs = system_specs() + reference_specs() + run_specs()
-        self.model_params = ModelParameters(
-            self, specs, lambda _n: True,
-            lambda values: prepare_run(scenario_from_values(values, specs)))
-        return self.model_params.model
+        setup, self.model_params = scenario_setup(self, self.values)
+        return setup
 
     def _start_devices(self) -> None:
         cfg = self.cfg
@@ -925,18 +953,13 @@ class HardwareBridgeNode(Node):
     def _publish_sim(self, stamp: int) -> None:
         sim, setup = self.sim, self.setup
         assert sim is not None and setup is not None
-        k, s = sim.shaft.sampled()
+        sampled = sim.shaft.sampled()
+        k = sampled[0]
         self._publish_contact(stamp, bool(setup.contact[min(k, setup.contact.size - 1)]))
         if self.pub_truth is None:
             return
-        j = min(k, setup.disturbance.size - 1)
-        gt = self._gt
-        sec, nsec = divmod(stamp, 1_000_000_000)
-        gt.data = [k * self.period_s, s.actuator_angle, s.actuator_velocity, s.knee_angle,
-                   s.knee_velocity, s.spring_torque, s.load_torque,
-                   float(setup.disturbance[j]), s.brake_activation, float(s.locked),
-                   sim.shaft.applied_torque_nm, float(k), float(sec), float(nsec)]
-        self.pub_truth.publish(gt)
+        self._gt.data = truth_data(setup, sim.shaft, sampled, self.period_s, stamp)
+        self.pub_truth.publish(self._gt)
 
     def _bus_rates(self, now: float) -> tuple[float, float]:
         t0, f0, b0 = self._bus_t0
@@ -1136,17 +1159,17 @@ class HardwareBridgeNode(Node):
             Path(path).write_text(json.dumps(stats, indent=2))
 
 
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(HardwareBridgeNode, NODE_NAME, __doc__, start_errors=(DeviceStartError,))
+
+
 def main(args: list[str] | None = None) -> int:
     # The loop waits on CAN notifier threads every period: a shorter GIL switch interval than
     # the default 5 ms cuts the hand-over time (measured: 490 -> 680 SYNC/s on a loaded 2-core
     # machine, benchmarks/bench_bridge.py).
     """Entry point of the ``hardware_bridge`` executable; returns the exit status."""
     sys.setswitchinterval(0.0005)
-    try:
-        return main_for(HardwareBridgeNode, NODE_NAME, __doc__, args)
-    except DeviceStartError as exc:
-        print(f'[{NODE_NAME}] error: device start failed: {exc}', file=sys.stderr, flush=True)
-        return 1
+    return COMPONENT.main(args)
 
 
 

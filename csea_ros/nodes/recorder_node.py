@@ -38,7 +38,7 @@ from ..recording.schemas import (
     split_type_name,
 )
 from ..recording.topics import TOPIC_TYPES
-from .common import main_for
+from .common import Component
 from .scheduling import declare_realtime_priority
 
 __all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderConfigError', 'RecorderNode', 'main',
@@ -329,12 +329,18 @@ def drain(executor: Executor, node: RecorderNode) -> None:
             return
 
 
+def _tick(node: RecorderNode) -> None:
+    node.recorder.tick()
+
+
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(RecorderNode, NODE_NAME, __doc__, config_errors=(RecorderConfigError,),
+                      after_spin=_tick, before_close=drain)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``recorder`` executable. Returns the process exit status."""
-    return main_for(RecorderNode, NODE_NAME, __doc__, args,
-                    config_errors=(RecorderConfigError,),
-                    after_spin=lambda node: node.recorder.tick(),
-                    before_close=drain)
+    return COMPONENT.main(args)
 
 
 if __name__ == '__main__':

@@ -25,12 +25,12 @@ from ..model.simulation import ground_contact_signal
 from ..model.trajectory import ReferenceSegment, segment_from_samples
 from .common import (
     LOCKSTEP_DEPTH,
+    Component,
     ModelParameters,
     ReadyMarker,
     clock_period_steps,
     declare_realtime_priority,
     latest_only,
-    main_for,
     period_ns,
     reference_specs,
     reliable,
@@ -158,9 +158,13 @@ class ReferenceNode(Node):
         self.pub.publish(segment_message(self.segment(t, self.t0_ns + first * spacing, spacing)))
 
 
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(ReferenceNode, NODE_NAME, __doc__)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``reference`` executable; returns the exit status."""
-    return main_for(ReferenceNode, NODE_NAME, __doc__, args)
+    return COMPONENT.main(args)
 
 
 if __name__ == '__main__':

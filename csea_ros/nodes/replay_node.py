@@ -35,6 +35,7 @@ from ..analysis.bag import (
 )
 from ..analysis.bag import read_run as _read_run
 from ..model.params import ParameterError
+from .common import Component
 
 NODE_NAME = 'replay'
 TICK_S = 0.001
@@ -225,10 +226,13 @@ class ReplayNode(Node):
                     f'{np.percentile(late, 99):.3f} max {late.max():.3f}')
 
 
+# how this node runs, alone (main) or composed (knee_container)
+COMPONENT = Component(ReplayNode, NODE_NAME, __doc__)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``replay`` executable; returns the exit status."""
-    from .common import main_for
-    return main_for(ReplayNode, NODE_NAME, __doc__, args)
+    return COMPONENT.main(args)
 
 
 if __name__ == '__main__':
