@@ -229,6 +229,7 @@ class ImpedanceControllerNode(Node):
         if self.estop:
             if self.supervisor.latch(Fault.ESTOP, 'estop received', self._now_ns() * 1e-9):
                 self.get_logger().error('estop: latched, passive until ~/reset_fault')
+                self._note_latches(self._diag_stamp_ns)
         else:
             self.supervisor.clear_cause(Fault.ESTOP)
 
@@ -410,7 +411,6 @@ class ImpedanceControllerNode(Node):
                                self.supervisor.fault_reason, None)
         elif so.out is not None:  # (None only for a non-finite measurement: passive above)
             self._publish(t_ns, so.out, meas)
-        self._note_latches(t_ns)
         # the sample used: every step in lockstep; in real time every REFERENCE_ECHO_NS (the
         # recorded trajectory segments hold every sample; a 1 kHz echo cost the recorder)
         if self.lockstep or t_ns >= self._next_echo_ns:
@@ -511,6 +511,7 @@ class ImpedanceControllerNode(Node):
 
     def _remember(self, t_ns: int, cmd: ActuatorCommand, st: ControllerState) -> None:
         self.last_output_ns = time.monotonic_ns()
+        self._note_latches(t_ns)
         if st.fault_code == ControllerState.FAULT_NONE:  # the safe state's errors are 0
             self._worst_knee_rad = max(self._worst_knee_rad, abs(st.knee_error))
             self._worst_actuator_rad = max(self._worst_actuator_rad, abs(st.actuator_error))
