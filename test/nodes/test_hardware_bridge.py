@@ -276,6 +276,15 @@ def test_injected_fault_safe_state_refused_then_accepted(bridge, inject: str,
                   and s.level == DiagnosticStatus.ERROR and expect in s.message and s, 5.0,
                   f'ERROR diagnostic naming {expect!r}')
     assert 'SAFE STATE' in st.message
+    if inject == 'overcurrent':  # a drive fault with the drive reachable: the encoder goes on
+        first = probe.latest_js()
+        assert first is not None
+        time.sleep(0.3)
+        later = probe.latest_js()
+        assert later is not None and \
+            (later.header.stamp.sec, later.header.stamp.nanosec) > \
+            (first.header.stamp.sec, first.header.stamp.nanosec), 'joint_states stopped'
+        assert later.effort[1] == pytest.approx(0.0, abs=0.05)  # no current in the fault
     time.sleep(0.3)
     resp = probe.call(probe.reset, f'test: {inject} still present')
     assert not resp.success and 'refused' in resp.message, resp.message

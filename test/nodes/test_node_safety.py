@@ -257,8 +257,13 @@ def test_estop_latches_and_the_reset_service_refuses_while_it_persists(
     assert client.states and all(ControllerState.FAULT_ESTOP in s.faults_latched
                                  and s.reaction == ControllerState.REACTION_PASSIVE
                                  for s in client.states)
-    assert any(st.level == b'\x02' and 'estop' in st.message
-               for d in diags for st in d.status if 'safety supervisor' in st.name)
+    def estop_error() -> bool:
+        return any(st.level == b'\x02' and 'estop' in st.message
+                   for d in diags for st in d.status if 'safety supervisor' in st.name)
+    end = time.monotonic() + 5.0  # at once on the latch, and every second (discovery under load)
+    while not estop_error() and time.monotonic() < end:
+        client.spin(0.1)
+    assert estop_error()
     ok, message = call_reset()
     assert not ok and 'estop' in message
     pub_estop.publish(Bool(data=False))

@@ -99,15 +99,16 @@ def test_a_stall_past_the_horizon_falls_back_passively_and_recovers(tmp_path: Pa
 @pytest.mark.flaky(reruns=2)  # a VM freeze of the whole machine: see requirements
 def test_a_reference_stall_past_the_stale_limit_latches_and_the_run_says_so(
         tmp_path: Path) -> None:
-    """A stall that outlasts the trajectory (1 s) degrades passively; one past the supervisor's
-    stale limit (2 s) latches STALE_REFERENCE: the rest of the run stays passive, the summary
+    """A stall that outlasts the trajectory (1 s) degrades passively; a gap past the
+    supervisor's stale limit (2 s) latches STALE_REFERENCE: the rest of the run stays passive, the summary
     says stable: false and names the fault, csea-run exits 1, and the recording before it is
     complete."""
-    s = _run(tmp_path, 6, 'reference:2.6:1:3.0:1.0', exit_code=1)
+    s = _run(tmp_path, 6, 'reference:3.5:1:4.0:1.0', exit_code=1)
     assert s['stable'] is False
     names = [f['name'] for f in s['faults']]
     assert 'stale_reference' in names, s['faults']
     first = next(f for f in s['faults'] if f['name'] == 'stale_reference')
-    # the pause starts 2 s after the loop; the segments reach 1 s, the limit 2 s past the gap
-    assert 2.0 + 1.0 + 2.0 - 0.5 <= first['t_s'] <= 2.0 + 2.6 + 1.0, first
+    # the pause starts 1 s after the loop; the segments reach 1 s, the limit is 2 s past the
+    # gap's start (the pause ends 3.5 s after it started: 2.5 s without a reference)
+    assert 1.0 + 1.0 + 2.0 - 0.5 <= first['t_s'] <= 1.0 + 3.5 + 0.5, first
     assert s['graph']['complete']
