@@ -174,6 +174,9 @@ class ReferenceSamples:
     progress: np.ndarray  # [0, 1) within the cycle; 0 for a non-periodic reference
     cycle_index: np.ndarray  # integer cycle number (0 for non-periodic)
     cycle_period_s: float  # inf for a non-periodic reference
+    # expected ground contact per sample when the reference knows it (a phase-driven gait
+    # reference, csea_ros.gait); None: derived from the scenario (ground_contact_signal)
+    contact: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

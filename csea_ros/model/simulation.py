@@ -54,7 +54,10 @@ class RunLog:
 def ground_contact_signal(scenario: Scenario, gait: GaitModel | None, ref: ReferenceSamples,
                           t: np.ndarray) -> np.ndarray:
     """Heel strike/stance signal: the gait data's GRF for a gait reference, else the stance
-    fraction of the cycle (a periodic test trajectory), else never."""
+    fraction of the cycle (a periodic test trajectory), else never; a reference that knows its
+    own contact (phase-driven, :mod:`csea_ros.gait`) gives it."""
+    if ref.contact is not None:
+        return np.asarray(ref.contact, dtype=bool)
     if scenario.reference.trajectory == 'gait' and gait is not None:
         return gait.ground_contact(t, scenario.reference.cycle_period_s)
     if math.isfinite(ref.cycle_period_s):

@@ -3,7 +3,7 @@
 <package format="3">
   <name>csea_msgs</name>
   <version>0.1.0</version>
-  <description>Messages and services of the CSEA orthosis knee actuator (csea_ros): gait phase, knee reference, actuator command, controller state, ground contact, high-level command.</description>
+  <description>Messages and services of the CSEA orthosis knee actuator (csea_ros): gait phase, knee reference, actuator command, controller state, ground contact, high-level state, mode/gait/stop services and the Walk action.</description>
   <maintainer email="csea@example.invalid">CSEA team</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,7 @@
 
   <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 
