@@ -60,7 +60,7 @@ __all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderConfigError', 'RecorderNode
 NODE_NAME = 'recorder'
 DEFAULT_TOPICS = ['joint_states', 'imu', 'ground_contact', 'reference', 'gait_phase',
                   'actuator_command', 'controller_state', '/diagnostics', 'estop',
-                  'high_level/command']
+                  'high_level/state']
 # Documented types of our topics (ARCHITECTURE.md), used when the graph does not (yet) show a
 # topic. Keys are the names as given in ``topics`` (before namespace resolution).
 KNOWN_TYPES = dict(TOPIC_TYPES)

@@ -17,7 +17,7 @@ TOPIC_TYPES: dict[str, str] = {
     'controller_state': 'csea_msgs/msg/ControllerState',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
     'estop': 'std_msgs/msg/Bool',
-    'high_level/command': 'csea_msgs/msg/HighLevelCommand',
+    'high_level/state': 'csea_msgs/msg/HighLevelState',
     '/clock': 'rosgraph_msgs/msg/Clock',
     'sim/ground_truth': 'std_msgs/msg/Float64MultiArray',
 }

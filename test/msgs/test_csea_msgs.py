@@ -27,7 +27,7 @@ MSG_NAMES = [
     'ActuatorCommand',
     'ControllerState',
     'GroundContact',
-    'HighLevelCommand',
+    'HighLevelState',
 ]
 
 # Field name -> type as reported by get_fields_and_field_types(); order matters (wire layout).
@@ -109,17 +109,26 @@ EXPECTED_FIELDS = {
         'vertical_force_per_kg': 'double',
         'contact': 'boolean',
     },
-    'HighLevelCommand': {
+    'HighLevelState': {
         'header': 'std_msgs/Header',
         'mode': 'uint8',
-        'walk': 'boolean',
+        'walk_state': 'uint8',
+        'in_transition': 'boolean',
+        'phase_cycles': 'double',
         'cycle_period_s': 'double',
+        'target_cycle_period_s': 'double',
+        'estimated_cycle_period_s': 'double',
+        'phase_error_cycles': 'double',
+        'heel_strikes': 'uint32',
+        'steps_done': 'uint32',
+        'steps_goal': 'uint32',
+        'follows_person': 'boolean',
         'subject_mass_kg': 'double',
-        'sine_amplitude': 'double',
+        'impedance_set': 'string',
+        'hold_angle_rad': 'double',
+        'sine_amplitude_rad': 'double',
         'sine_frequency_hz': 'double',
-        'hold_angle': 'double',
-        'desired_stiffness': 'double',
-        'desired_damping_ratio': 'double',
+        'last_refusal': 'string',
     },
 }
 
@@ -141,12 +150,16 @@ EXPECTED_CONSTANTS = {
         'FAULT_LIMIT': 5,
         'FAULT_OSCILLATION_IN_STANCE': 6,
     },
-    'HighLevelCommand': {
+    'HighLevelState': {
         'MODE_IDLE': 0,
         'MODE_GAIT': 1,
-        'MODE_SINE': 2,
-        'MODE_HOLD': 3,
-        'MODE_ZERO_TORQUE': 4,
+        'MODE_HOLD': 2,
+        'MODE_TRANSPARENT': 3,
+        'MODE_SINE': 4,
+        'WALK_STANDING': 0,
+        'WALK_STARTING': 1,
+        'WALK_WALKING': 2,
+        'WALK_STOPPING': 3,
     },
     'KneeReference': {},
     'KneeReferenceTrajectory': {},
@@ -222,7 +235,7 @@ def test_defaults_are_safe():
     state = _msg_class('ControllerState')()
     assert state.fault_code == state.FAULT_NONE
     assert state.fault_reason == ''
-    assert _msg_class('HighLevelCommand')().mode == _msg_class('HighLevelCommand').MODE_IDLE
+    assert _msg_class('HighLevelState')().mode == _msg_class('HighLevelState').MODE_IDLE
 
 
 @pytest.mark.parametrize('name', MSG_NAMES)
@@ -267,9 +280,30 @@ def test_installed_msg_files_match_sources(name):
     assert installed.read_text() == (SRC / 'msg' / f'{name}.msg').read_text()
 
 
+def test_high_level_services_and_walk_action_round_trip():
+    """The high-level interface (reference node): services answer accepted + reason, the Walk
+    action has goal, result and feedback, all importable and serialisable."""
+    from csea_msgs.action import Walk
+    from csea_msgs.srv import SetGaitParameters, SetMode, StopWalking
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    for srv in (SetMode, SetGaitParameters, StopWalking):
+        fields = srv.Response.get_fields_and_field_types()
+        assert fields['accepted'] == 'boolean' and fields['reason'] == 'string'
+        assert srv.Request.get_fields_and_field_types()['apply_at'] == 'builtin_interfaces/Time'
+    assert SetMode.Request.MODE_TRANSPARENT == _msg_class('HighLevelState').MODE_TRANSPARENT
+    goal = Walk.Goal(steps=4, cycle_period_s=1.3, follow_person=True)
+    assert deserialize_message(serialize_message(goal), Walk.Goal) == goal
+    assert set(Walk.Result.get_fields_and_field_types()) == {'completed', 'steps_done', 'reason'}
+    assert 'estimated_cycle_period_s' in Walk.Feedback.get_fields_and_field_types()
+
+
 def test_installed_srv_file_and_package_index(monkeypatch):
-    installed = PREFIX / 'share' / 'csea_msgs' / 'srv' / 'ResetFault.srv'
-    assert installed.read_text() == (SRC / 'srv' / 'ResetFault.srv').read_text()
+    for srv in ('ResetFault', 'SetMode', 'SetGaitParameters', 'StopWalking'):
+        installed = PREFIX / 'share' / 'csea_msgs' / 'srv' / f'{srv}.srv'
+        assert installed.read_text() == (SRC / 'srv' / f'{srv}.srv').read_text()
+    installed = PREFIX / 'share' / 'csea_msgs' / 'action' / 'Walk.action'
+    assert installed.read_text() == (SRC / 'action' / 'Walk.action').read_text()
     sources = {p.stem for p in (SRC / 'msg').glob('*.msg')}
     assert sources == set(MSG_NAMES), 'test MSG_NAMES out of date with msg_defs/csea_msgs/msg'
 
