@@ -24,6 +24,7 @@ EXECUTABLES = {
     'impedance_controller': 'csea_ros.nodes.impedance_controller_node:main',
     'sim_plant': 'csea_ros.nodes.sim_plant_node:main',
     'hardware_bridge': 'csea_ros.nodes.hardware_bridge_node:main',
+    'example_hlc': 'csea_ros.nodes.example_hlc_node:main',
     'recorder': 'csea_ros.recording.recorder_node:main',
     'run': 'csea_ros.cli.run:main',
     'csea-run': 'csea_ros.cli.run:main',

@@ -122,6 +122,8 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
         wait_for.append('pub:sim/ground_truth:1')
     if lockstep:
         wait_for.append('pub:/clock:2')  # reference + recorder (plus the TimeSources)
+    if scenario.session is not None:
+        wait_for.append('node:example_hlc')
     ready = {
         'reference': ['pub:reference_trajectory:2',
                       'sub:/clock:1' if lockstep else 'sub:joint_states:1'],
@@ -168,6 +170,17 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     # one below the loop: the controller preempts the reference, never the other way round
     doc['/reference']['ros__parameters']['realtime_priority'] = (
         0 if lockstep or realtime_priority <= 1 else realtime_priority - 1)
+    if scenario.session is not None:
+        # the session: the example high-level controller drives the reference's interface, the
+        # reference follows the person's heel strikes from gait_phase
+        from ..gait.person import session_to_mapping
+        ref = doc['/reference']['ros__parameters']
+        ref['high_level'] = {'enabled': True,
+                             'follow_person': bool(scenario.session.follow_person)}
+        ref['ready_when'] = ref['ready_when'] + ['sub:gait_phase:1']
+        doc['/example_hlc'] = {'ros__parameters': {
+            'ready_when': ['sub:high_level/state:1'], 'use_sim_time': lockstep,
+            'plan_yaml': json.dumps(session_to_mapping(scenario.session))}}
     if scenario.plant == 'bridge':
         from ..nodes.hardware_bridge_node import runner_parameters
         doc['/hardware_bridge'] = {'ros__parameters': nest(runner_parameters(
@@ -371,6 +384,8 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     if scenario.plant == 'bridge':
         mode = 'realtime'  # the bridge refuses use_sim_time
     topics = dict(RECORD_TOPICS)
+    if scenario.session is not None:
+        topics['high_level/state'] = 'csea_msgs/msg/HighLevelState'
     if mode != 'lockstep':
         topics.pop('/clock')
     if scenario.plant == 'bridge':
@@ -402,6 +417,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         its deep reliable queues) yield the CPU to plant, controller and reference."""
         return REALTIME_NICE if mode != 'lockstep' and name in ('gait_phase', 'recorder') else 0
     plant_name = 'hardware_bridge' if bridge else 'sim_plant'
+    nodes = NODES + (('example_hlc',) if scenario.session is not None else ())
     children: list[Child] = []
     injected: list[dict[str, Any]] = []
     t0 = time.monotonic()
@@ -409,7 +425,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
         if bridge:
             # No start handshake in the bridge (its loop runs from construction): everything
             # else first, the recorder subscribed, then the bridge.
-            for name in NODES[1:]:
+            for name in nodes[1:]:
                 children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
                                             out_dir, env, nice=nice(name)))
             recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
@@ -426,7 +442,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             plant = start_child('sim_plant', 'csea_ros.nodes.sim_plant_node', params_file,
                                 out_dir, env)
             children.append(plant)
-            for name in NODES[1:]:
+            for name in nodes[1:]:
                 children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
                                             out_dir, env, nice=nice(name)))
             # Last, once the plant's publishers exist, so that the graph already shows the
@@ -505,6 +521,15 @@ def analyse(mcap: Path, scenario: Scenario) -> tuple[dict, RunLog, Any]:
     run = read_run(mcap)
     cols = run_columns(run, scenario)
     log = RunLog(cols, scenario.params.controller.period_s, scenario)
+    if scenario.session is not None:
+        # a session: cycles from the reference's progress (the cadence changes), per segment
+        from ..gait.session_analysis import session_summary
+        summary = session_summary(cols, scenario.params, scenario.session,
+                                  scenario.stability_limit_rad, scenario.run_duration_s)
+        meta = {'scenario': scenario.name, 'seed': scenario.seed,
+                'duration_s': scenario.run_duration_s,
+                'control_rate_hz': scenario.params.controller.rate_hz, 'samples': len(log)}
+        return {**meta, **summary}, log, run
     return summarise(log), log, run
 
 

@@ -128,6 +128,10 @@ def main(argv: list[str] | None = None) -> int:
     scenario = scenario_from_args('csea-sim', args)
     if isinstance(scenario, int):
         return scenario
+    if scenario.session is not None:
+        print(f'csea-sim: scenario {scenario.name} is a session (a high-level controller drives '
+              'the reference over the graph): run it with csea-run', file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     summary, log = run(scenario, args.sweep, quiet=args.quiet)
     wall = time.perf_counter() - t0

@@ -87,6 +87,42 @@ class SessionPlan:
         return prof
 
 
+def session_from_mapping(doc: object) -> SessionPlan:
+    """The scenario's ``session`` section, validated (unknown keys named)."""
+    if not isinstance(doc, dict):
+        raise ParameterError('session: expected a mapping')
+    extra = sorted(set(doc) - {'events', 'subject_mass_kg', 'transition_cycles', 'follow_person'})
+    if extra:
+        raise ParameterError(f'unknown key(s) {", ".join("session." + k for k in extra)}')
+    events = []
+    for i, e in enumerate(doc.get('events') or []):
+        if not isinstance(e, dict) or set(e) - {'t_s', 'action', 'cycle_period_s'}:
+            raise ParameterError(f'session.events[{i}]: expected t_s, action, cycle_period_s')
+        try:
+            events.append(SessionEvent(float(e['t_s']), str(e['action']),
+                                       float(e.get('cycle_period_s', 0.0))))
+        except (KeyError, TypeError, ValueError):
+            raise ParameterError(f'session.events[{i}]: t_s and action are required, '
+                                 'numbers where numbers belong') from None
+    follow = doc.get('follow_person', True)
+    if not isinstance(follow, bool):
+        raise ParameterError('session.follow_person: expected true/false')
+    try:
+        mass = float(doc.get('subject_mass_kg', 75.0))
+        cycles = float(doc.get('transition_cycles', 1.0))
+    except (TypeError, ValueError):
+        raise ParameterError('session: subject_mass_kg and transition_cycles are numbers') \
+            from None
+    return SessionPlan(tuple(events), mass, cycles, follow).validate()
+
+
+def session_to_mapping(plan: SessionPlan) -> dict:
+    return {'events': [{'t_s': e.t_s, 'action': e.action, 'cycle_period_s': e.cycle_period_s}
+                       for e in plan.events],
+            'subject_mass_kg': plan.subject_mass_kg, 'transition_cycles': plan.transition_cycles,
+            'follow_person': plan.follow_person}
+
+
 class SimulatedPerson:
     """Gait load, contact and knee kinematics of a person walking its own cadence profile."""
 

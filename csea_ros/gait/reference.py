@@ -59,6 +59,15 @@ class GaitShape:
             actuator = actuator_trajectory(knee, torque, self.stiffness_nm_per_rad)  # Eq 6.24
         return knee, torque, actuator
 
+    @property
+    def toe_off_fraction(self) -> float:
+        """Where in the cycle the data's ground contact ends (its GRF falls below the
+        threshold: about 0.64 for the shipped data)."""
+        x = np.linspace(0.0, 100.0, 10001)
+        c = self.contact(x)
+        ends = np.flatnonzero(c[:-1] & ~c[1:])
+        return float(x[ends[0]] / 100.0) if ends.size else 0.6
+
     def contact(self, x: np.ndarray) -> np.ndarray:
         """The gait data's ground contact at x (vertical GRF above the model's threshold)."""
         grf = np.interp(np.mod(x, 100.0), self.gait.grf_percent, self.gait.grf_n_per_kg,

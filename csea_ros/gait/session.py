@@ -63,6 +63,7 @@ class SessionParams:
     initial_cycle_period_s: float = 1.3  # Table 6.2
     follow_person: bool = True
     transition_cycles: float = 1.0  # a commanded change of cadence takes this many cycles
+    toe_off_correction_cycles: float = 0.25  # the swing's correction ramp after a toe off
     impedance_sets: tuple[str, ...] = ('default', 'transparent')
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
 
@@ -394,6 +395,27 @@ class Session:
         self.person_phase_at_hs = float(n)
         d = p.estimator.correction_cycles * period
         target = n + (t + d - t_hs) / period
+        self.profile.change(t, 1.0 / period, d, target, min_cadence_fraction=0.3)
+        return True
+
+    def toe_off(self, t_to: float, t: float) -> bool:
+        """The person's toe off at ``t_to`` (known at ``t``): its phase is the gait data's toe
+        off (``GaitShape.toe_off_fraction``) after the last heel strike; the stance lasted
+        that fraction of the cycle, which gives a second estimate of the period within the cycle
+        (a person who speeds up is seen half a cycle earlier).  A ramp over
+        ``toe_off_correction_cycles`` of the swing takes the reference there."""
+        if self.mode != Mode.GAIT or not self.walking or not self.follow or \
+                self.stop_end_s is not None or self.estimator.last_s is None:
+            return False
+        frac = self.shape.toe_off_fraction
+        stance = t_to - self.estimator.last_s
+        p = self.params
+        period = stance / frac
+        if not p.min_cycle_period_s <= period <= p.max_cycle_period_s:
+            return False
+        self.estimator.predicted_s = period
+        d = p.toe_off_correction_cycles * period
+        target = self.person_phase_at_hs + frac + (t + d - t_to) / period
         self.profile.change(t, 1.0 / period, d, target, min_cadence_fraction=0.3)
         return True
 

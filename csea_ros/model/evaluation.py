@@ -73,8 +73,12 @@ def _figures(cols: Mapping[str, np.ndarray], idx: np.ndarray, dt: np.ndarray,
 
 def evaluate(cols: Mapping[str, np.ndarray], params: SystemParams, *,
              cycle_period_s: float, exclude_first_last: bool = True,
-             stability_limit_rad: float = 0.35, expected_duration_s: float | None = None) -> dict:
-    """Summary figures of a run; ``cols`` holds at least :data:`REQUIRED_COLUMNS`."""
+             stability_limit_rad: float = 0.35, expected_duration_s: float | None = None,
+             complete_cycles: list[int] | None = None) -> dict:
+    """Summary figures of a run; ``cols`` holds at least :data:`REQUIRED_COLUMNS`.
+
+    ``complete_cycles``: the cycles to analyse, when the caller knows them (a session whose
+    cadence changes: csea_ros.gait.session_analysis); else cycles of ``cycle_period_s``."""
     missing = [c for c in REQUIRED_COLUMNS if c not in cols]
     if missing:
         raise KeyError(f'evaluation needs column(s) {", ".join(missing)}')
@@ -89,7 +93,9 @@ def evaluate(cols: Mapping[str, np.ndarray], params: SystemParams, *,
                  for c in REQUIRED_COLUMNS)
     cycle = np.asarray(cols['cycle_index'], dtype=np.int64)
     analysed: list[int] = []
-    if math.isfinite(cycle_period_s) and cycle_period_s > 0:
+    if complete_cycles is not None:
+        analysed = [int(c) for c in complete_cycles]
+    elif math.isfinite(cycle_period_s) and cycle_period_s > 0:
         ids, counts = np.unique(cycle, return_counts=True)
         expected = cycle_period_s / float(np.median(dt))
         complete = [int(i) for i, c in zip(ids, counts, strict=True) if c >= 0.99 * expected]

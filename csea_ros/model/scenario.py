@@ -179,6 +179,9 @@ class Scenario:
     # What stands in for the hardware in csea-run: the ``sim_plant`` node, or ``bridge`` = the
     # hardware_bridge node with simulated devices on the real protocols (real time only).
     plant: str = 'sim_plant'
+    # A session (csea_ros.gait.person.SessionPlan): the simulated person walks its own cadence
+    # (the plant's load and contact follow it) and the high-level controller drives the graph.
+    session: Any = None
     document: dict = field(default_factory=dict, compare=False)  # merged YAML, for metadata
 
     @property
@@ -219,7 +222,7 @@ class Scenario:
 
 
 _SCENARIO_KEYS = {'name', 'description', 'params', 'overrides', 'reference', 'disturbance', 'plant',
-                  'cycles', 'duration_s', 'seed', 'simulation', 'evaluation', 'sweep'}
+                  'cycles', 'duration_s', 'seed', 'simulation', 'evaluation', 'sweep', 'session'}
 
 
 def scenario_path(name_or_path: str) -> Path:
@@ -360,10 +363,16 @@ def _build(doc: dict, path: Path) -> Scenario:
     plant = doc.get('plant', 'sim_plant')
     if plant not in ('sim_plant', 'bridge'):
         raise ParameterError(f"plant: expected 'sim_plant' or 'bridge', got {plant!r}")
+    session = None
+    if doc.get('session'):
+        from ..gait.person import session_from_mapping  # local: the model does not need gait/
+        session = session_from_mapping(doc['session'])
+        if reference.trajectory != 'gait' or reference.torque != 'gait':
+            raise ParameterError('session: needs reference trajectory: gait and torque: gait')
     return Scenario(
         name=str(doc.get('name', path.stem)), description=str(doc.get('description', '')),
         params=params, reference=reference, disturbance=disturbance,
         cycles=None if cycles is None else float(cycles),
         duration_s=None if duration is None else float(duration), seed=seed, substeps=substeps,
         exclude_first_last=excl, stability_limit_rad=float(limit), sweep_key=sweep_key,
-        sweep_values=sweep_values, plant=plant, document=doc)
+        sweep_values=sweep_values, plant=plant, session=session, document=doc)

@@ -159,6 +159,13 @@ def prepare_run(scenario: Scenario, gait: GaitModel | None = None,
     rng = np.random.default_rng(scenario.seed)
     load, dist = load_torques(scenario, ref, t, rng)
     contact = ground_contact_signal(scenario, gait, ref, t)
+    if scenario.session is not None and gait is not None:
+        # the person walks its own cadence: load and contact follow it, not the reference
+        from ..gait.person import SimulatedPerson
+        plan = scenario.session
+        person = SimulatedPerson(gait, plan.subject_mass_kg, plan.profile())
+        load = person.load_torque(t) + dist
+        contact = person.contact(t)
     starts_locked = params.controller.fsm.trigger != 'off' and bool(contact[0]) or (
         params.controller.fsm.trigger == 'cycle_time'
         and ref.progress[0] < params.controller.fsm.stance_end_fraction)

@@ -283,6 +283,10 @@ def run_specs() -> list[ParamSpec]:
         ParamSpec('scenario.disturbance_yaml', '{}', ParameterType.PARAMETER_STRING,
                   'the scenario\'s disturbance section as YAML/JSON (pulses, ramps, '
                   'torque_noise_std_nm), validated by csea_ros.model.scenario'),
+        ParamSpec('scenario.session_yaml', '{}', ParameterType.PARAMETER_STRING,
+                  'the scenario\'s session section as YAML/JSON (the simulated person\'s '
+                  'events, mass, transition_cycles; {} = none), validated by '
+                  'csea_ros.gait.person'),
     ]
 
 
@@ -302,6 +306,13 @@ def scenario_document(values: Mapping[str, Any], specs: list[ParamSpec]) -> dict
         except yaml.YAMLError as exc:
             raise ParameterError(f'scenario.disturbance_yaml: not valid YAML: {exc}') from None
         doc['disturbance'] = dist or {}
+        if 'scenario.session_yaml' in values:
+            try:
+                session = yaml.safe_load(values['scenario.session_yaml'] or '{}')
+            except yaml.YAMLError as exc:
+                raise ParameterError(f'scenario.session_yaml: not valid YAML: {exc}') from None
+            if session:
+                doc['session'] = session
     else:
         doc['duration_s'] = 1.0
     return doc
@@ -337,6 +348,11 @@ def scenario_to_values(scenario: Scenario) -> dict[str, Any]:
                 'scenario.seed': int(scenario.seed), 'scenario.substeps': int(scenario.substeps),
                 'scenario.disturbance_yaml': yaml.safe_dump(dist, default_flow_style=True,
                                                             width=10_000).strip()})
+    if scenario.session is not None:
+        from ..gait.person import session_to_mapping
+        out['scenario.session_yaml'] = yaml.safe_dump(session_to_mapping(scenario.session),
+                                                      default_flow_style=True,
+                                                      width=10_000).strip()
     return out
 
 

@@ -27,6 +27,10 @@ def _drive(s: Session, end: float, person: SimulatedPerson | None = None,
     known ``latency`` later, then the samples of the tick."""
     t_all = np.arange(0.0, end, T)
     hs = person.heel_strikes(t_all) if person is not None else np.array([])
+    to = []
+    if person is not None:  # toe offs: the falling edges of the person's contact
+        c = person.contact(t_all)
+        to = list(t_all[1:][c[:-1] & ~c[1:]])
     todo = sorted(commands, key=lambda c: c[0])
     out, i = [], 0
     for j in range(int(round(end / TICK))):
@@ -38,6 +42,8 @@ def _drive(s: Session, end: float, person: SimulatedPerson | None = None,
         while i < len(hs) and hs[i] + latency <= t0:
             s.heel_strike(float(hs[i]), t0)
             i += 1
+        while to and to[0] + latency <= t0 and (i == len(hs) or to[0] < hs[i]):
+            s.toe_off(float(to.pop(0)), t0)
         out.append(s.evaluate(t0 + np.arange(10) * T))
     cat = np.concatenate
     return (t_all, cat([o.knee for o in out], axis=1), cat([o.actuator for o in out], axis=1),

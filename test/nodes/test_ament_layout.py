@@ -14,7 +14,8 @@ import pytest
 from helpers_nodes import REPO, domain_id
 
 VENV = Path(sys.prefix)
-NODES = {'gait_phase', 'reference', 'impedance_controller', 'sim_plant', 'recorder'}
+NODES = {'gait_phase', 'reference', 'impedance_controller', 'sim_plant', 'recorder',
+         'example_hlc'}
 TOOLS = {'csea-sim', 'fit_gait', 'run', 'csea-run', 'csea-design', 'csea-bridge'}
 
 
