@@ -380,8 +380,9 @@ class Session:
         the estimator updates the cadence and, when following, a ramp from ``t`` removes the
         phase error by the end of ``correction_cycles`` (inside the stance, where the locked
         actuator's reference does not move).  Returns whether the reference was corrected."""
-        if self.mode != Mode.GAIT or not self.walking:
-            return False
+        if self.mode != Mode.GAIT or not self.walking or (
+                self.start_end_s is not None and t_hs < self.start_end_s):
+            return False  # the start ramp's stance is no cycle to measure from
         phi_hs = self.phase(t_hs)
         n = round(phi_hs)
         self.phase_error = phi_hs - n
