@@ -210,6 +210,19 @@ class Plant:
             net = tau_a - felt(x, load)
             return (net - self._resistance(v, net, capacity)) / inertia
 
+        # Stick within the sub-step: the resistance can hold the net torque and, acting alone
+        # on v0 (its first stage), stops the actuator inside this sub-step.  RK4's later stages
+        # see the velocity already reversed and the resistance flipped with it, so their
+        # average need not cross zero: without this the actuator crept on under an engaged
+        # brake that could hold it (seen after a stop: 2 deg/s for seconds).
+        if static > 0.0 and v0 != 0.0 and abs(tau_a - felt(x0, load0)) <= static:
+            k1 = acc(x0, v0, load0)
+            if k1 * v0 < 0.0 and abs(v0) <= h * abs(k1):
+                s.actuator_angle += 0.5 * v0 * abs(v0 / k1)  # decelerates to rest
+                s.actuator_velocity = 0.0
+                s.locked = True
+                return
+
         k1v = acc(x0, v0, load0)
         k2v = acc(x0 + 0.5 * h * v0, v0 + 0.5 * h * k1v, loadm)
         k3v = acc(x0 + 0.5 * h * (v0 + 0.5 * h * k1v), v0 + 0.5 * h * k2v, loadm)

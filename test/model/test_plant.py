@@ -215,3 +215,21 @@ def test_pendulum_stop_is_a_damped_spring_that_never_pulls():
         plant.advance(1e-3, 0.0, False, 0.0, 0.0)
         peak = max(peak, plant.state.knee_angle)
     assert peak <= lim + 0.05 + 1e-9 and plant.state.knee_angle < lim
+
+
+def test_an_engaged_brake_that_can_hold_stops_a_creeping_actuator() -> None:
+    """Gait load 20.5 N m (the standing posture of a 75 kg subject), brake engaged (capacity
+    55.5 N m at the output), the actuator still moving at -0.08 rad/s: the kinetic resistance
+    stops it within a fraction of a millisecond (|a| = (55.5 - 20.5) / I_a = 350 rad/s^2), and
+    then it stays locked.  RK4 alone, whose later stages see the resistance reversed, let it
+    creep on at about 0.05 rad/s for seconds."""
+    from csea_ros.model.params import load_system_params
+    from csea_ros.paths import config_dir
+    params = load_system_params(config_dir() / 'params' / 'thesis_sim.yaml')
+    p = Plant(params, 4)
+    p.reset(0.14, -0.08, 0.07, 0.0, load_torque=20.49, brake_activation=1.0)
+    for _ in range(1000):
+        p.advance(0.001, 0.0, True, 20.49, 20.49)
+    assert p.state.locked
+    assert p.state.actuator_velocity == 0.0
+    assert abs(p.state.actuator_angle - 0.14) < 0.08 ** 2 / (2 * 300.0) + 1e-9
