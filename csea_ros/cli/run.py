@@ -606,6 +606,18 @@ def main(argv: list[str] | None = None) -> int:
             summary['stable'] = False
     from .sim import format_summary, write_plot
     print(format_summary(summary))
+    if 'session' in summary:
+        ses = summary['session']
+        print(f'  session: {ses["cycles_complete"]} of {ses["cycles_walked"]} cycles complete, '
+              f'FSM consistent {ses["fsm_consistent"]}, torque step max '
+              f'{ses["torque_step_max_nm"]:.2f} N m ({ses["torque_step_max_after_events_nm"]:.2f} '
+              'within 0.5 s of an event)')
+        for g in ses['segments']:
+            k = g['knee_error_max_deg']['all']
+            period = g['person_cycle_period_s'] or 0.0
+            print(f'    {g["start_s"]:6.1f} s {g["event"]:8s} {period:4.1f} s '
+                  f'{g["cycles"]:2d} cycles, knee error max '
+                  + ('-' if k is None else f'{k:.2f} deg'))
     if 'plant_time' in summary:
         rt = summary['plant_time']
         print(f'  every plant sample: knee error max {rt["knee_error_max_deg"]:.3f} deg, '
@@ -623,6 +635,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f'  summary: {p}')
     if not args.no_plot:
         print(f'  plot: {write_plot(log, out / "plot.png")}')
+        if scenario.session is not None:
+            from ..gait.session_analysis import session_figure
+            session_figure(log.columns, scenario.session, out / 'session.png')
+            print(f'  session: {out / "session.png"}')
     print(f'  mcap: {result["mcap"]}')
     print(f'  run directory: {out}')
     return EXIT_STABLE if summary['stable'] else EXIT_UNSTABLE

@@ -32,10 +32,12 @@ BRAKE_SWITCH_S = 0.02
 def session_cycles(t: np.ndarray, progress: np.ndarray) -> tuple[np.ndarray, list[int]]:
     """(cycle index per sample, -1 standing; complete cycles)."""
     p = np.asarray(progress, dtype=float)
-    moving = np.ones(p.shape, dtype=bool)
-    moving[1:] = p[1:] != p[:-1]
+    # a sample moves when the next one has another progress (the sample that lands on the heel
+    # strike of a stop already stands; the first of a walk already moves)
+    moving = np.zeros(p.shape, dtype=bool)
+    moving[:-1] = p[1:] != p[:-1]
     if p.size > 1:
-        moving[0] = moving[1]
+        moving[-1] = moving[-2]
     wraps = np.zeros(p.shape, dtype=np.int64)
     wraps[1:] = np.cumsum(np.diff(p) < -0.5)
     # a new walk from standing starts a new cycle too
@@ -78,6 +80,37 @@ def torque_steps(t: np.ndarray, torque: np.ndarray, brake: np.ndarray,
     for i in switch:
         mask[i:i + n + 1] = True
     return np.where(mask, np.nan, step)
+
+
+def session_figure(cols: Mapping[str, np.ndarray], plan: SessionPlan, path) -> None:
+    """Knee angle and its reference, the knee error and the FSM state over the session, the
+    events marked; the person's cycle period per segment in the titles of the spans."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    t = np.asarray(cols['t_s'])
+    fig, ax = plt.subplots(3, 1, figsize=(12, 7), sharex=True)
+    ax[0].plot(t, np.degrees(cols['knee_angle']), lw=0.8, label='knee')
+    ax[0].plot(t, np.degrees(cols['knee_angle_d']), '--', lw=0.8, label='reference')
+    ax[0].set_ylabel('knee angle (deg)')
+    ax[0].legend(loc='upper right', fontsize=8)
+    ax[1].plot(t, np.degrees(np.asarray(cols['knee_angle']) - cols['knee_angle_d']), lw=0.8)
+    ax[1].set_ylabel('knee error (deg)')
+    ax[2].plot(t, cols['fsm_state'], lw=0.8, label='FSM state')
+    ax[2].plot(t, cols['progress'], lw=0.8, label='reference progress')
+    ax[2].set_ylabel('FSM / progress')
+    ax[2].legend(loc='upper right', fontsize=8)
+    ax[2].set_xlabel('time (s)')
+    for e in plan.events:
+        for a in ax:
+            a.axvline(e.t_s, color='k', lw=0.6, alpha=0.5)
+        label = e.action if e.action == 'stop' else f'{e.action} {e.cycle_period_s:g} s'
+        ax[0].text(e.t_s, ax[0].get_ylim()[1], label, fontsize=7, va='top')
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def session_summary(cols: Mapping[str, np.ndarray], params: SystemParams, plan: SessionPlan,
