@@ -191,3 +191,19 @@ def make_detector(p: DetectorParams, period_s: float = 0.001):
     if p.kind == 'reference':
         return ReferenceDetector(p)
     return TimeDetector(p)
+
+
+class EventContact:
+    """The contact state a detector's events imply (True from a heel strike to the next toe
+    off): what a consumer of a foot-switch-like signal (the gait_phase node, the brake FSM's
+    heel-strike trigger) can use, whichever detector made it."""
+
+    def __init__(self, p: DetectorParams, period_s: float = 0.001,
+                 initial: bool = False) -> None:
+        self.detector = make_detector(p, period_s)
+        self.contact = initial
+
+    def update(self, s: GaitSample) -> bool:
+        for e in self.detector.update(s):
+            self.contact = e.kind == EventKind.HEEL_STRIKE
+        return self.contact

@@ -15,6 +15,13 @@ in real time the newest contact is used, and at most ``realtime_rate_hz``
 (default 100 Hz: phase changes take tens of ms; the recorder and the CPU are spared 90 % of
 the messages) estimates are made.
 
+``event_detector`` (read-only) selects where the stance comes from
+(:mod:`csea_ros.gait.detectors`): ``contact+knee_velocity`` (default: the ``ground_contact``
+flag as it comes), ``contact`` (the vertical force of ``ground_contact`` with hysteresis and
+debounce; a message without a force counts as a foot switch: 0 N or twice the on threshold),
+``kinematic`` (no foot sensor: the knee's angle and rate of ``joint_states``), ``time`` (the
+clock).  ``detector`` of the message names it.
+
 Parameters (``detector.*``, validated by :class:`~csea_ros.model.gait_phase.GaitPhaseParams`):
 ``initial_cycle_period_s``, ``min_cycle_period_s``, ``max_cycle_period_s`` and
 ``extension_velocity_rad_per_s``, all settable at runtime (the detector keeps its state).
@@ -32,7 +39,9 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from ..gait.detectors import DETECTORS, DetectorParams, EventContact, GaitSample
 from ..model.gait_phase import GaitPhaseDetector, GaitPhaseParams
+from ..model.params import ParameterError
 from .common import (
     LOCKSTEP_DEPTH,
     ModelParameters,
@@ -66,6 +75,18 @@ class GaitPhaseNode(Node):
             'when the phase or the cycle count changes and on the samples stamped on a grid of '
             '1 / lockstep_rate_hz (Hz); 0 = one per joint state',
             type=ParameterType.PARAMETER_DOUBLE, read_only=True))
+        self.declare_parameter('event_detector', DETECTOR, ParameterDescriptor(
+            description='contact+knee_velocity (the contact flag), contact (force, hysteresis, '
+            'debounce), kinematic (knee angle and rate), time', read_only=True,
+            type=ParameterType.PARAMETER_STRING))
+        kind = str(self.get_parameter('event_detector').value)
+        self.detector_name = kind
+        self.events: EventContact | None = None
+        if kind != DETECTOR:
+            if kind not in DETECTORS or kind == 'reference':
+                raise ParameterError(f"event_detector: one of {DETECTOR}, contact, kinematic, "
+                                     f"time; got {kind!r}")
+            self.events = EventContact(DetectorParams(kind).validate())
         self.lockstep = bool(self.get_parameter('lockstep').value)
         rate, ls_rate = (require_nonnegative(n, self.get_parameter(n).value)
                          for n in ('realtime_rate_hz', 'lockstep_rate_hz'))
@@ -122,8 +143,17 @@ class GaitPhaseNode(Node):
 
     def _update(self, ns: int, state: JointState, contact: GroundContact) -> None:
         try:
-            knee_velocity = float(state.velocity[list(state.name).index('knee')])
-            est = self.detector.update(ns * 1e-9, bool(contact.contact), knee_velocity)
+            knee = list(state.name).index('knee')
+            knee_velocity = float(state.velocity[knee])
+            in_contact = bool(contact.contact)
+            if self.events is not None:
+                p = self.events.detector.p if hasattr(self.events.detector, 'p') else None
+                force = float(contact.vertical_force)
+                if force <= 0.0 and p is not None:  # no force measured: a foot switch
+                    force = 2.0 * p.on_threshold_n if in_contact else 0.0
+                in_contact = self.events.update(GaitSample(
+                    ns * 1e-9, force, float(state.position[knee]), knee_velocity))
+            est = self.detector.update(ns * 1e-9, in_contact, knee_velocity)
         except (ValueError, IndexError) as exc:
             self.get_logger().warning(f'sample ignored: {exc}', throttle_duration_sec=1.0)
             return
@@ -137,7 +167,7 @@ class GaitPhaseNode(Node):
         msg.progress = float(est.progress)
         msg.cycle_period_s = float(est.cycle_period_s)
         msg.cycle_count = int(est.cycle_count)
-        msg.detector = DETECTOR
+        msg.detector = self.detector_name
         self.pub.publish(msg)
 
 

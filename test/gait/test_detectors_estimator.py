@@ -121,3 +121,21 @@ def test_estimator_follows_a_speed_change_within_two_cycles_and_ignores_bounces(
     # a pause restarts: no interval from it
     upd = est.heel_strike(t + 6.0)
     assert upd is not None and upd.interval_s is None
+
+
+@pytest.mark.parametrize('kind', ['contact', 'kinematic'])
+def test_event_contact_is_the_stance_the_detector_sees(kind) -> None:
+    """The contact state made from a detector's events (what the gait_phase node feeds its phase
+    estimate with) agrees with the person's true stance except for one latency after each edge:
+    more than 97 % of the samples (the kinematic heel strike comes ~1 % early, its toe off at
+    26 deg ~1 % late)."""
+    from csea_ros.gait.detectors import EventContact
+    person, end = _person(1.3)
+    t = np.arange(0.0, end, T)
+    truth = person.contact(t)
+    force = person.vertical_force_n(t)
+    knee, rate = person.knee(t)
+    ec = EventContact(DetectorParams(kind), T, initial=True)
+    got = np.array([ec.update(GaitSample(float(t[i]), float(force[i]), float(knee[i]),
+                                         float(rate[i]))) for i in range(t.size)])
+    assert np.mean(got == truth) > 0.97
