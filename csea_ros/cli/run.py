@@ -2,7 +2,7 @@
 
     csea-run --scenario thesis_sim [--set key=value ...] [--seed N] [--out DIR] [--json PATH]
              [--mode lockstep|realtime] [--record TOPIC ...] [--timeout S] [--quiet]
-    ros2 run csea_ros run --scenario thesis_sim
+    ros2 run csea_ros csea-run --scenario thesis_sim
 
 Starts ``sim_plant``, ``reference``, ``impedance_controller``, ``gait_phase`` and ``recorder``
 (``python -m csea_ros.nodes.<name>_node``, each in its own process group) with one generated
@@ -428,7 +428,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             for name in nodes[1:]:
                 children.append(start_child(name, f'csea_ros.nodes.{name}_node', params_file,
                                             out_dir, env, nice=nice(name)))
-            recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
+            recorder = start_child('recorder', 'csea_ros.nodes.recorder_node',
                                    params_file, out_dir, env, nice=nice('recorder'))
             children.append(recorder)
             wait_log(recorder, 'recording', t0 + 30.0, children)
@@ -449,7 +449,7 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
             # topics whose type it has to discover; the plant does not start before the
             # recorder has subscribed.
             wait_log(plant, 'steps of', t0 + 30.0, children)
-            recorder = start_child('recorder', 'csea_ros.recording.recorder_node',
+            recorder = start_child('recorder', 'csea_ros.nodes.recorder_node',
                                    params_file, out_dir, env, nice=nice('recorder'))
             children.append(recorder)
         deadline = t0 + timeout_s
@@ -604,8 +604,17 @@ def main(argv: list[str] | None = None) -> int:
         if rt['knee_error_max_deg'] is None or rt['knee_error_max_deg'] >= limit or \
                 rt['actuator_error_max_deg'] >= limit:
             summary['stable'] = False
-    from .sim import format_summary, write_plot
+    from ..analysis.faults import recorded_faults
+    faults = recorded_faults(run)
+    if faults:  # a latched fault: the run is not the scenario's, whatever the errors
+        summary['faults'] = faults
+        summary['stable'] = False
+    from ..analysis.plots import plot_log
+    from ..analysis.report import format_summary
     print(format_summary(summary))
+    for f in faults:
+        print(f'  FAULT at {f["t_s"]:.3f} s ({f["source"]}): {f["name"]}'
+              + (f': {f["reason"]}' if f['reason'] else ''))
     if 'session' in summary:
         ses = summary['session']
         print(f'  session: {ses["cycles_complete"]} of {ses["cycles_walked"]} cycles complete, '
@@ -634,7 +643,7 @@ def main(argv: list[str] | None = None) -> int:
         p.write_text(json.dumps(summary, indent=2, default=str) + '\n', encoding='utf-8')
         print(f'  summary: {p}')
     if not args.no_plot:
-        print(f'  plot: {write_plot(log, out / "plot.png")}')
+        print(f'  plot: {plot_log(log, out / "plot.png")}')
         if scenario.session is not None:
             from ..gait.session_analysis import session_figure
             session_figure(log.columns, scenario.session, out / 'session.png')

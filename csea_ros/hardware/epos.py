@@ -63,6 +63,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import can
 import canopen
@@ -463,7 +464,7 @@ class EposDriver:
         if self.network is not None:
             return
         cfg = self.config
-        kwargs: dict[str, object] = {'interface': cfg.interface, 'channel': cfg.channel}
+        kwargs: dict[str, Any] = {'interface': cfg.interface, 'channel': cfg.channel}
         if cfg.interface != 'virtual':
             kwargs['bitrate'] = cfg.bitrate
         budget = cfg.feedback_budget
@@ -1089,6 +1090,39 @@ class EposDriver:
         assert complete is not None
         feedback = self._decode_feedback(complete, fresh)
         self._validate_feedback(feedback)
+        return feedback
+
+    def sample_feedback(self) -> DriveFeedback | None:
+        """The encoder in a drive fault: a SYNC without a setpoint and the TPDOs it answers
+        (the drive keeps its PDOs in NMT operational whatever its device state).  None when the
+        drive is not reachable (no or a lost heartbeat, not connected) or did not answer."""
+        if self.network is None or self._hb_last_s is None or self.read_only or (
+                self._fault is not None and self._fault.source == 'heartbeat'):
+            return None
+        timeout_s = self.config.feedback_timeout_s
+        assert timeout_s is not None
+        self.keep_alive()
+        try:
+            with self._io_lock:
+                seq = self._transmit_sync(waiting=True)
+                deadline = time.monotonic() + timeout_s
+                with self._fb_cond:
+                    while self._complete is None or self._complete[0] != seq:
+                        remaining = deadline - time.monotonic()
+                        if remaining <= 0:
+                            break
+                        self._fb_cond.wait(remaining)
+                    self._waiting_seq = None
+                    complete = self._complete
+                    fresh = complete is not None and complete[0] == seq
+        except can.CanError:
+            return None
+        if complete is None or not fresh:
+            return None
+        feedback = self._decode_feedback(complete, True)
+        # only plausibility: the device state is known to be a fault (no new latch from here)
+        if abs(feedback.velocity_rpm) > self.config.max_speed_rpm:
+            return None
         return feedback
 
     def _transmit_sync(self, waiting: bool = False) -> int:

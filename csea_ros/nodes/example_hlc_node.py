@@ -1,19 +1,10 @@
-"""``example_hlc``: an example high-level controller that drives a whole walking session.
+"""``example_hlc``: an example high-level controller that drives a whole walking session through
+the reference node's high-level interface (a Walk goal per ``walk``, ``stop_walking`` per
+``stop``, each ``lead_s`` ahead with ``apply_at``), from the scenario's session plan.
 
-    ros2 run csea_ros example_hlc --ros-args -p plan_yaml:="{events: [...]}" -p use_sim_time:=true
+    ros2 run csea_ros example_hlc --ros-args -p plan_yaml:="{events: [...]}"
 
-The orthosis's high-level controller (section 2.3) detects the user's intention and decides what
-the joints do; this example knows the intention from a plan (the scenario's ``session.events``,
-the same events the simulated person walks): for each ``walk`` it sends a ``high_level/walk``
-goal (N = 0: until stopped), for each ``stop`` a ``high_level/stop_walking`` request, and for a
-``cadence`` event, when the reference does not follow the person (``follow_person`` false), a
-``high_level/set_gait_parameters`` request with the new cycle period.  Every request goes out
-``lead_s`` before its event with ``apply_at`` = the event's time, so the knee acts at the same
-reference time as the person, in every run.  It logs each answer, the walk's feedback and
-result, and refusals (it does not retry: a refusal is the interface telling it something).
-
-Use it as the template for your own: the interface is in ``msg_defs/README.md`` and the README's
-"High-level interface" section.
+What it does and how to write your own: ``docs/nodes/example_hlc.md``.
 """
 from __future__ import annotations
 

@@ -1,41 +1,11 @@
-"""``impedance_controller``: brake FSM (section 6.3) + impedance law (Eq 6.3, 6.19) + friction
-compensation (Eq 7.3) + torque limit, as a node around
-:class:`csea_ros.model.control.ImpedanceController`.
+"""``impedance_controller``: brake FSM (section 6.3), impedance law (Eq 6.3, 6.19), friction
+compensation (Eq 7.3) and torque limit, around :class:`csea_ros.model.control.ImpedanceController`;
+it sends the law for the device to evaluate (:mod:`csea_ros.model.device_law`), not a torque.
 
-    ros2 run csea_ros impedance_controller --ros-args --params-file \\
+    ros2 run csea_ros impedance_controller --ros-args --params-file \
         config/nodes/impedance_controller.yaml
 
-The command it sends is the law, not a torque (:mod:`csea_ros.model.device_law`): setpoint,
-feed-forward and FSM state per knot up to ``params.controller.command_horizon_s`` ahead, the
-gains per state, evaluated by the device every period on its freshest measurement.  The
-reference comes as trajectory segments (``reference_trajectory``) that reach ahead; the
-controller samples them (:class:`csea_ros.model.trajectory.ReferenceBuffer`) and publishes the
-sample it used on ``reference`` (csea_msgs/KneeReference, for the recorder and ``gait_phase``).
-
-* lockstep (``lockstep`` true): the step for sample k runs when joint_states and
-  ground_contact stamped k T and a reference segment holding k T have arrived (any order); the
-  law then has knot 0 only (the device evaluates it at age 0) and the step is bit-identical to
-  the in-process loop.  A repeated sample is answered with the command already computed.
-* real time: one step per joint_states arrival with the newest contact; a stalled controller
-  costs nothing while its last law is valid.
-
-Faults: ``estop`` true, no reference for the sample's time, a missing or stale ground contact,
-a malformed or non-finite input -> a command with ``mode`` MODE_FAULT and no law: the device
-goes passive (stiffness and feed-forward ramp to zero, damping stays, the brake only where it
-already holds), ``fault_code``/``fault_reason`` in ``controller_state``.  A joint state older
-than ``params.controller.max_state_age_s`` (the controller woke from a stall) is not answered:
-the device keeps evaluating the last law.  The fault clears when valid input returns.
-
-Parameters: the model's :class:`~csea_ros.model.params.SystemParams` under ``params.``
-(validated by the model at start and on every change).  Runtime-settable: the gains of both
-swing states, friction compensation, the FSM triggers and the age limit; everything else is
-read-only.  A change keeps the FSM state and the filter states.
-
-Topics (relative): subscribes ``joint_states``, ``ground_contact`` (lockstep: reliable keep-last
-5000; real time: best-effort keep-last-1), ``reference_trajectory`` (reliable) and ``estop``;
-publishes ``actuator_command``, ``controller_state`` and ``reference`` (the sample used; in real
-time at 100 Hz), reliable keep-last 1000 (lockstep 5000), stamped with the stamp of the
-joint-state sample they answer.
+Topics, QoS, faults and safe state, parameters: ``docs/nodes/impedance_controller.md``.
 """
 from __future__ import annotations
 
@@ -51,6 +21,8 @@ from csea_msgs.msg import (
     KneeReference,
     KneeReferenceTrajectory,
 )
+from csea_msgs.srv import ResetFault
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -63,6 +35,9 @@ from ..model.fsm import FsmState
 from ..model.latency import is_stale, sample_age_s
 from ..model.params import ParameterError, SystemParams, system_from_mapping
 from ..model.trajectory import ReferenceBuffer
+from ..safety.faults import Fault, Reaction
+from ..safety.supervised import SupervisedController
+from ..safety.supervisor import Supervisor
 from .common import (
     LOCKSTEP_DEPTH,
     REALTIME_DEPTH,
@@ -91,6 +66,7 @@ REFERENCE_ECHO_NS = 10_000_000  # real time: the sample used goes out at 100 Hz
 
 
 def runtime_settable(name: str) -> bool:
+    """Whether the parameter ``name`` may be changed while the node runs."""
     return name in _SETTABLE or name.startswith(_SETTABLE_PREFIXES)
 
 
@@ -117,6 +93,7 @@ def format_status(t_ns: int, fsm_state: int, knee_error_max_rad: float,
 
 
 class ImpedanceControllerNode(Node):
+    """The ``impedance_controller`` node (``docs/nodes/impedance_controller.md``)."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.realtime_priority = declare_realtime_priority(self)
@@ -159,6 +136,13 @@ class ImpedanceControllerNode(Node):
                                       self._build, self._apply)
         self.system: SystemParams = self.params.model
         self.controller = ImpedanceController(self.system)
+        self.supervisor = Supervisor(self.system)
+        self.supervised = SupervisedController(self.controller, self.supervisor)
+        self.supervisor.check_brake_slip = self.lockstep
+        self._stale_limit_s = self.system.safety.stale_input_limit_s
+        self._ref_missing_since: int | None = None
+        self._last_state_arrival: float | None = None
+        self._latched_seen: tuple[int, ...] = ()
         self._limits()
         self.last_brake = False
         self.estop = False
@@ -194,6 +178,12 @@ class ImpedanceControllerNode(Node):
                                         'controller_state': self.pub_state,
                                         'reference': self.pub_ref}, subs)
         self.create_subscription(Bool, 'estop', self._on_estop, reliable(10))
+        self.create_service(ResetFault, '~/reset_fault', self._on_reset)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', reliable(10))
+        self._diag_stamp_ns = 0
+        if not self.lockstep:  # lockstep: on change only, stamped with the sample (repeatable)
+            self.create_timer(1.0, self._publish_diagnostics,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.watchdog = None
         if not self.lockstep:
             self.watchdog = self.create_timer(self.max_state_age, self._on_watchdog,
@@ -217,8 +207,14 @@ class ImpedanceControllerNode(Node):
         for f_new, f_old in ((new.velocity_filter, old.velocity_filter),
                              (new.spring_filter, old.spring_filter)):
             f_new.y, f_new.initialised = f_old.y, f_old.initialised
+        # the passivity tank and the applied gains carry over: a gain change is blended in and
+        # paid from the tank like an FSM switch
+        new.tank = old.tank
+        new.blend.tank = old.tank
+        new.blend.stiffness, new.blend.damping = old.blend.stiffness, old.blend.damping
         self.system = system
         self.controller = new
+        self.supervised = SupervisedController(new, self.supervisor)
         self._limits()
 
     def _limits(self) -> None:
@@ -230,6 +226,44 @@ class ImpedanceControllerNode(Node):
     # -- inputs -------------------------------------------------------------------------------
     def _on_estop(self, msg: Bool) -> None:
         self.estop = bool(msg.data)
+        if self.estop:
+            if self.supervisor.latch(Fault.ESTOP, 'estop received', self._now_ns() * 1e-9):
+                self.get_logger().error('estop: latched, passive until ~/reset_fault')
+        else:
+            self.supervisor.clear_cause(Fault.ESTOP)
+
+    def _on_reset(self, request: ResetFault.Request, response: ResetFault.Response
+                  ) -> ResetFault.Response:
+        """Clear the latched faults; refused (nothing changes) while a cause persists."""
+        response.success, response.message = self.supervisor.reset()
+        text = f'reset_fault ({request.reason or "no reason given"}): {response.message}'
+        if response.success:  # (rclpy: one severity per call site)
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
+        self._publish_diagnostics()
+        return response
+
+    def _publish_diagnostics(self) -> None:
+        sup = self.supervisor
+        st = DiagnosticStatus()
+        st.name = f'{self.get_name()}: safety supervisor'
+        st.hardware_id = 'knee'
+        reaction = sup.reaction
+        st.level = DiagnosticStatus.OK if not sup.latched else (
+            DiagnosticStatus.ERROR if reaction >= Reaction.PASSIVE else DiagnosticStatus.WARN)
+        st.message = 'ok' if not sup.latched else \
+            f'{reaction.name.lower()}: ' + '; '.join(f'{f.name.lower()}: {r}'
+                                                    for f, r in sup.latched.items())
+        st.values = [KeyValue(key='reaction', value=reaction.name.lower()),
+                     KeyValue(key='tank_energy_j', value=f'{self.controller.tank.energy_j:.4f}'),
+                     KeyValue(key='motor_thermal_load', value=f'{sup.thermal.load:.4f}'),
+                     KeyValue(key='persisting', value=', '.join(
+                         f.name.lower() for f in sup.persisting()))]
+        arr = DiagnosticArray()
+        set_stamp(arr.header.stamp, self._diag_stamp_ns if self.lockstep else self._now_ns())
+        arr.status = [st]
+        self.pub_diag.publish(arr)
 
     def _on_contact(self, msg: GroundContact) -> None:
         self.latest_contact = msg
@@ -252,6 +286,8 @@ class ImpedanceControllerNode(Node):
     def _on_state(self, msg: JointState) -> None:
         ns = stamp_ns(msg.header.stamp)
         self.latest_state = msg
+        self._last_state_arrival = time.monotonic()
+        self.supervisor.clear_cause(Fault.STALE_STATE)
         if self.lockstep:
             if ns in self.answered:  # a repeated sample: answer it again, do not step twice
                 cmd, st = self.answered[ns]
@@ -281,6 +317,12 @@ class ImpedanceControllerNode(Node):
         return self.get_clock().now().nanoseconds
 
     def _on_watchdog(self) -> None:
+        arrival = self._last_state_arrival
+        if arrival is not None and time.monotonic() - arrival > self._stale_limit_s:
+            if self.supervisor.latch(Fault.STALE_STATE, f'no joint state for more than '
+                                     f'{self._stale_limit_s:g} s', self._now_ns() * 1e-9):
+                self.get_logger().error('joint states stopped: latched, passive until '
+                                        '~/reset_fault')
         if time.monotonic_ns() - self.last_output_ns < self.max_state_age * 1e9:
             return
         # no command: the device keeps evaluating the last law while it is valid, then goes
@@ -294,6 +336,7 @@ class ImpedanceControllerNode(Node):
         st.brake_engaged = self.last_brake
         st.fault_code = ControllerState.FAULT_STALE_STATE
         st.fault_reason = reason
+        self._fill_safety(st)
         self.pub_state.publish(st)
         self.last_output_ns = time.monotonic_ns()
 
@@ -319,8 +362,6 @@ class ImpedanceControllerNode(Node):
         # lockstep: inputs are paired by stamp and the plant waits for this answer, so sim time
         # is the sample's stamp (every age 0; no /clock subscription needed)
         now = t_ns if self.lockstep else self._now_ns()
-        if self.estop:
-            return self._publish_safe(t_ns, ControllerState.FAULT_ESTOP, 'estop', None)
         age = sample_age_s(now, t_ns)
         if is_stale(age, self.max_state_age):
             # woke from a stall: answering an old sample helps nobody; the device's law holds
@@ -329,12 +370,28 @@ class ImpedanceControllerNode(Node):
                                       f'({self._skipped_stale} so far)',
                                       throttle_duration_sec=1.0)
             return None
+        meas = self._measurement(state)
+        if meas is None:
+            # a defect, not a stall: latched at once
+            if self.supervisor.latch(Fault.BAD_INPUT, 'joint state not finite / malformed',
+                                     t_ns * 1e-9):
+                self.get_logger().error('joint state not finite / malformed: latched')
+            return self._publish_safe(t_ns, ControllerState.FAULT_BAD_INPUT,
+                                      'joint state not finite / malformed', None)
+        self.supervisor.clear_cause(Fault.BAD_INPUT)
         rp = self.buffer.sample(t_ns)
         if rp is None:
             end = self.buffer.end_ns
             reason = 'no reference received' if end is None else \
                 f'reference ended {(t_ns - end) * 1e-6:.1f} ms before this sample'
+            # a gap degrades (passive for this sample); one longer than the stale limit latches
+            if self._ref_missing_since is None:
+                self._ref_missing_since = now
+            if (now - self._ref_missing_since) * 1e-9 > self._stale_limit_s:
+                self.supervisor.latch(Fault.STALE_REFERENCE, reason, t_ns * 1e-9)
             return self._publish_safe(t_ns, ControllerState.FAULT_STALE_REFERENCE, reason, None)
+        self._ref_missing_since = None
+        self.supervisor.clear_cause(Fault.STALE_REFERENCE)
         if contact is None:
             return self._publish_safe(t_ns, ControllerState.FAULT_STALE_STATE,
                                       'no ground contact received', None)
@@ -345,14 +402,15 @@ class ImpedanceControllerNode(Node):
             # heartbeat)
             self._skipped_stale += 1
             return None
-        meas = self._measurement(state)
-        if meas is None:
-            return self._publish_safe(t_ns, ControllerState.FAULT_BAD_INPUT,
-                                      'joint state not finite / malformed', None)
         ahead = self.buffer.knots_after(t_ns, self.knots_ahead) if self.knots_ahead else None
-        out = self.controller.step(t_ns * 1e-9 if not self.lockstep else self._t_s(t_ns), meas,
-                                   rp, bool(contact.contact), ahead, t_ns)
-        self._publish(t_ns, out, meas)
+        so = self.supervised.step(t_ns * 1e-9 if not self.lockstep else self._t_s(t_ns), meas,
+                                  rp, bool(contact.contact), ahead, t_ns)
+        if so.passive:
+            self._publish_safe(t_ns, int(self.supervisor.fault_code),
+                               self.supervisor.fault_reason, None)
+        elif so.out is not None:  # (None only for a non-finite measurement: passive above)
+            self._publish(t_ns, so.out, meas)
+        self._note_latches(t_ns)
         # the sample used: every step in lockstep; in real time every REFERENCE_ECHO_NS (the
         # recorded trajectory segments hold every sample; a 1 kHz echo cost the recorder)
         if self.lockstep or t_ns >= self._next_echo_ns:
@@ -378,6 +436,7 @@ class ImpedanceControllerNode(Node):
         cmd.brake_engage = bool(out.brake_engage)
         cmd.mode = mode
         cmd.fsm_state = int(out.fsm_state)
+        assert out.law is not None  # the controller's step always plans a law
         fill_command(cmd, out.law)
         self.pub_cmd.publish(cmd)
         st = self._state_msg  # every field set below (fault_reason stays empty)
@@ -398,13 +457,16 @@ class ImpedanceControllerNode(Node):
         st.mechanical_power = float(p.mechanical_w[0])
         st.electrical_power = float(p.total_w[0])
         st.storage_function = float(out.storage_function)
-        st.fault_code = ControllerState.FAULT_NONE
+        st.fault_code = int(self.supervisor.fault_code)
+        st.fault_reason = self.supervisor.fault_reason
+        self._fill_safety(st)
         self.pub_state.publish(st)
         self._remember(t_ns, cmd, st)
         self.last_brake = cmd.brake_engage
 
     def _publish_safe(self, t_ns: int, code: int, reason: str, _unused: Any) -> None:
-        """A command without a law: the device goes passive (see the module docstring)."""
+        """A command without a law: the device goes passive (``docs/nodes/impedance_controller.md``,
+        "Faults and safe state")."""
         brake = {'release': False, 'engage': True, 'hold': self.last_brake}[self.fault_brake]
         cmd = self._cmd_msg
         clear_law(cmd)
@@ -421,9 +483,31 @@ class ImpedanceControllerNode(Node):
         st.brake_engaged = cmd.brake_engage
         st.fault_code = int(code)
         st.fault_reason = reason
+        self._fill_safety(st)
         self.pub_state.publish(st)
         self._remember(t_ns, cmd, st)
         self.get_logger().warning(f'safe state: {reason}', throttle_duration_sec=1.0)
+
+    def _fill_safety(self, st: ControllerState) -> None:
+        sup = self.supervisor
+        st.faults_latched = [int(f) for f in sup.latched]
+        st.reaction = int(sup.reaction)
+        st.tank_energy = float(self.controller.tank.energy_j)
+        st.motor_current = float(sup.current_a)
+        st.motor_thermal_load = float(sup.thermal.load)
+
+    def _note_latches(self, t_ns: int) -> None:
+        """A fault latched in this step: logged once and on /diagnostics at once."""
+        self._diag_stamp_ns = t_ns
+        now = tuple(int(f) for f in self.supervisor.latched)
+        if now != self._latched_seen:
+            new = [f for f in self.supervisor.latched if int(f) not in self._latched_seen]
+            self._latched_seen = now
+            for f in new:
+                self.get_logger().error(f'fault latched: {f.name.lower()}: '
+                                        f'{self.supervisor.latched[f]} (reaction '
+                                        f'{self.supervisor.reaction.name.lower()})')
+            self._publish_diagnostics()
 
     def _remember(self, t_ns: int, cmd: ActuatorCommand, st: ControllerState) -> None:
         self.last_output_ns = time.monotonic_ns()
@@ -441,6 +525,7 @@ class ImpedanceControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``impedance_controller`` executable; returns the exit status."""
     return main_for(ImpedanceControllerNode, NODE_NAME, __doc__, args)
 
 

@@ -18,6 +18,7 @@ set(msg_files
 )
 set(srv_files
   "srv/ResetFault.srv"
+  "srv/InjectFault.srv"
   "srv/SetMode.srv"
   "srv/SetGaitParameters.srv"
   "srv/StopWalking.srv"

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from csea_ros.safety.faults import Fault, Reaction
+
 REPO = Path(__file__).resolve().parents[2]
 SRC = REPO / 'msg_defs' / 'csea_msgs'
 PREFIX = Path(sys.prefix)
@@ -102,6 +104,11 @@ EXPECTED_FIELDS = {
         'storage_function': 'double',
         'fault_code': 'uint16',
         'fault_reason': 'string',
+        'faults_latched': 'sequence<uint16>',
+        'reaction': 'uint8',
+        'tank_energy': 'double',
+        'motor_current': 'double',
+        'motor_thermal_load': 'double',
     },
     'GroundContact': {
         'header': 'std_msgs/Header',
@@ -141,15 +148,9 @@ EXPECTED_CONSTANTS = {
         'MODE_ZERO_TORQUE': 3,
         'MODE_FAULT': 4,
     },
-    'ControllerState': {
-        'FAULT_NONE': 0,
-        'FAULT_STALE_STATE': 1,
-        'FAULT_STALE_REFERENCE': 2,
-        'FAULT_BAD_INPUT': 3,
-        'FAULT_ESTOP': 4,
-        'FAULT_LIMIT': 5,
-        'FAULT_OSCILLATION_IN_STANCE': 6,
-    },
+    # the supervisor's codes and reactions, one definition (csea_ros.safety.faults)
+    'ControllerState': {**{f'FAULT_{f.name}': int(f) for f in Fault},
+                        **{f'REACTION_{r.name}': int(r) for r in Reaction}},
     'HighLevelState': {
         'MODE_IDLE': 0,
         'MODE_GAIT': 1,
@@ -201,7 +202,7 @@ def _filled(cls, seed=1):
             value = [0.25 * k, -0.5 * k, 1e-3 * k]
         elif ftype == 'double[4]':
             value = [0.5 * k, 1.0, 2.0, 3.0 + k]
-        elif ftype == 'sequence<uint8>':
+        elif ftype in ('sequence<uint8>', 'sequence<uint16>'):
             value = [1, 2, 3, k % 256]
         elif ftype == 'sequence<boolean>':
             value = [True, False, True]
@@ -271,6 +272,27 @@ def test_reset_fault_service_round_trip():
     assert deserialize_message(serialize_message(resp), ResetFault.Response) == resp
 
 
+def test_inject_fault_service_names_and_round_trip():
+    """The fault-injection service of the bridge's simulated devices: the fault by name (one
+    constant per fault the simulated devices can produce), the EMCY code as a number."""
+    from csea_msgs.srv import InjectFault
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    assert InjectFault.Request.get_fields_and_field_types() == {'fault': 'string',
+                                                                'emcy_code': 'uint16'}
+    assert InjectFault.Response.get_fields_and_field_types() == {'success': 'boolean',
+                                                                 'message': 'string'}
+    names = {k: getattr(InjectFault.Request, k) for k in dir(InjectFault.Request)
+             if k.isupper() and isinstance(getattr(InjectFault.Request, k), str)}
+    assert names == {'OVERCURRENT': 'overcurrent', 'EMCY': 'emcy',
+                     'HEARTBEAT_LOSS': 'heartbeat_loss', 'IMU_GARBAGE': 'imu_garbage',
+                     'IMU_UNPLUG': 'imu_unplug', 'IMU_HANG': 'imu_hang', 'BUS_OFF': 'bus_off',
+                     'CLEAR': 'clear'}
+    req = InjectFault.Request(fault=InjectFault.Request.EMCY, emcy_code=0x4210)
+    assert deserialize_message(serialize_message(req), InjectFault.Request) == req
+    assert InjectFault.Request().fault == '' and InjectFault.Request().emcy_code == 0
+
+
 @pytest.mark.parametrize('name', MSG_NAMES)
 def test_installed_msg_files_match_sources(name):
     """The recorder builds MCAP schemas from <prefix>/share/csea_msgs/msg/*.msg: they must be
@@ -299,9 +321,11 @@ def test_high_level_services_and_walk_action_round_trip():
 
 
 def test_installed_srv_file_and_package_index(monkeypatch):
-    for srv in ('ResetFault', 'SetMode', 'SetGaitParameters', 'StopWalking'):
-        installed = PREFIX / 'share' / 'csea_msgs' / 'srv' / f'{srv}.srv'
-        assert installed.read_text() == (SRC / 'srv' / f'{srv}.srv').read_text()
+    for name in ('ResetFault', 'InjectFault', 'SetMode', 'SetGaitParameters', 'StopWalking'):
+        installed = PREFIX / 'share' / 'csea_msgs' / 'srv' / f'{name}.srv'
+        assert installed.read_text() == (SRC / 'srv' / f'{name}.srv').read_text()
+    assert {p.stem for p in (SRC / 'srv').glob('*.srv')} == {
+        'ResetFault', 'InjectFault', 'SetMode', 'SetGaitParameters', 'StopWalking'}
     installed = PREFIX / 'share' / 'csea_msgs' / 'action' / 'Walk.action'
     assert installed.read_text() == (SRC / 'action' / 'Walk.action').read_text()
     sources = {p.stem for p in (SRC / 'msg').glob('*.msg')}

@@ -107,7 +107,7 @@ def test_a_session_across_two_computers(two_hosts, tmp_path: Path) -> None:
     before = _bytes(rt, two_hosts['veth'][rt])
     procs = {n: start(rt, addr[lab], n, f'csea_ros.nodes.{n}_node') for n in RT_NODES}
     procs['example_hlc'] = start(lab, addr[rt], 'example_hlc', 'csea_ros.nodes.example_hlc_node')
-    procs['recorder'] = start(lab, addr[rt], 'recorder', 'csea_ros.recording.recorder_node')
+    procs['recorder'] = start(lab, addr[rt], 'recorder', 'csea_ros.nodes.recorder_node')
     try:
         end = time.monotonic() + 240
         while procs['sim_plant'].poll() is None and time.monotonic() < end:
