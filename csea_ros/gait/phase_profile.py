@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -66,7 +67,7 @@ class Ramp:
         if self.duration_s <= 0.0:
             return (self.phase0 + self.f1_hz * (t - self.t0_s), np.full(t.shape, self.f1_hz),
                     np.zeros(t.shape))
-        u = np.clip((t - self.t0_s) / self.duration_s, 0.0, 1.0)
+        u: Any = np.clip((t - self.t0_s) / self.duration_s, 0.0, 1.0)  # elementwise
         p, v, a = _hermite5(self.phase0, self.f0_hz, self.a0, self.end_phase, self.f1_hz, 0.0,
                             self.duration_s, u)
         after = t >= self.end_s

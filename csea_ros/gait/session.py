@@ -111,11 +111,15 @@ def blend(a: ReferenceSamples, b: ReferenceSamples, w: np.ndarray, dw: np.ndarra
         return np.stack([x[0] + w * d[0], x[1] + w * d[1] + dw * d[0],
                          x[2] + w * d[2] + 2.0 * dw * d[1] + ddw * d[0]])
     late = w >= 0.5
+    none = np.zeros(w.shape, dtype=bool)
+    ca = a.contact if a.contact is not None else none
+    cb = b.contact if b.contact is not None else none
+    contact: np.ndarray = np.where(late, cb, ca)
     return ReferenceSamples(a.t_s, mix(a.knee, b.knee), mix(a.torque, b.torque),
                             mix(a.actuator, b.actuator), np.where(late, b.progress, a.progress),
                             np.where(late, b.cycle_index, a.cycle_index),
                             b.cycle_period_s if bool(late.reshape(-1)[0]) else a.cycle_period_s,
-                            np.where(late, b.contact, a.contact))
+                            contact)
 
 
 class Refused(Exception):

@@ -63,8 +63,8 @@ def fsm_violations(t: np.ndarray, fsm: np.ndarray, standing: np.ndarray) -> list
             out.append({'t_s': float(t[i]), 'from': a, 'to': b})
     bad = standing & (s != 1)
     if np.any(bad):
-        i = int(np.flatnonzero(bad)[0])
-        out.append({'t_s': float(t[i]), 'standing_in_state': int(s[i]),
+        first = int(np.flatnonzero(bad)[0])
+        out.append({'t_s': float(t[first]), 'standing_in_state': int(s[first]),
                     'samples': int(np.sum(bad))})
     return out
 

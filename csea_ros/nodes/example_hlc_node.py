@@ -8,6 +8,7 @@ What it does and how to write your own: ``docs/nodes/example_hlc.md``.
 """
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import yaml
@@ -50,9 +51,9 @@ class ExampleHighLevelController(Node):
         if not 0.05 <= self.lead_s <= 5.0:
             raise ParameterError('lead_s: must lie in [0.05, 5] s')
         self.todo = list(self.plan.events)
-        self.walk = ActionClient(self, Walk, 'high_level/walk')
-        self.stop = self.create_client(StopWalking, 'high_level/stop_walking')
-        self.gait = self.create_client(SetGaitParameters, 'high_level/set_gait_parameters')
+        self.walk: Any = ActionClient(self, Walk, 'high_level/walk')
+        self.stop: Any = self.create_client(StopWalking, 'high_level/stop_walking')
+        self.gait: Any = self.create_client(SetGaitParameters, 'high_level/set_gait_parameters')
         self.state: HighLevelState | None = None
         self.sub = self.create_subscription(HighLevelState, 'high_level/state', self._on_state,
                                             reliable(10))
@@ -87,12 +88,12 @@ class ExampleHighLevelController(Node):
             log.info(f'walk at {e.t_s:.3f} s, {e.cycle_period_s} s per cycle')
         elif e.action == 'stop':
             fut = self.stop.call_async(StopWalking.Request(apply_at=_stamp(e.t_s)))
-            fut.add_done_callback(lambda f, e=e: self._answer('stop', e, f))
+            fut.add_done_callback(functools.partial(self._answer, 'stop', e))
         elif not self.plan.follow_person:
             req = SetGaitParameters.Request(cycle_period_s=e.cycle_period_s,
                                             follow_person=False, apply_at=_stamp(e.t_s))
             fut = self.gait.call_async(req)
-            fut.add_done_callback(lambda f, e=e: self._answer('cycle period', e, f))
+            fut.add_done_callback(functools.partial(self._answer, 'cycle period', e))
 
     def _answer(self, what: str, e: Any, fut: Any) -> None:
         r = fut.result()

@@ -66,8 +66,10 @@ class HighLevelInterface:
         node.create_service(SetGaitParameters, 'high_level/set_gait_parameters',
                             self._on_set_gait)
         node.create_service(StopWalking, 'high_level/stop_walking', self._on_stop)
-        self.goal = None  # the active walk goal handle
+        self.goal: Any = None  # the active walk goal handle
         self.goal_steps = 0
+        self.goal_started_s = 0.0
+        self.goal_done: tuple[bool, int, str] | None = None
         self.action = ActionServer(node, Walk, 'high_level/walk', execute_callback=self._result,
                                    goal_callback=self._on_goal,
                                    handle_accepted_callback=self._on_accepted,
@@ -200,7 +202,7 @@ class HighLevelInterface:
     def _on_set_gait(self, req: SetGaitParameters.Request,
                      resp: SetGaitParameters.Response) -> Any:
         t = self.earliest()
-        steps = []
+        steps: list[tuple[str, tuple[Any, ...]]] = []
         if req.cycle_period_s:
             steps.append(('period', (float(req.cycle_period_s), bool(req.follow_person))))
         if req.subject_mass_kg:
