@@ -20,15 +20,18 @@ from helpers_nodes import REPO, domain_id, node_env  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
+# A speed-up of 12 % over two cycles: the brake locks at heel strike on an actuator that has
+# arrived (the safety supervisor refuses a lock on one that moves faster than it allows; the
+# larger changes of session_speed_changes trip it, README).
 EVENTS = ('[{t_s: 0.5, action: walk, cycle_period_s: 1.3}, '
-          '{t_s: 3.2, action: cadence, cycle_period_s: 1.0}, {t_s: 6.2, action: stop}, '
-          '{t_s: 8.5, action: walk, cycle_period_s: 1.2}, {t_s: 11.9, action: stop}]')
+          '{t_s: 3.2, action: cadence, cycle_period_s: 1.15}, {t_s: 6.5, action: stop}, '
+          '{t_s: 9.5, action: walk, cycle_period_s: 1.2}, {t_s: 12.9, action: stop}]')
 
 
 def test_session_through_csea_run(tmp_path: Path) -> None:
     out = tmp_path / 'run'
     r = subprocess.run([sys.executable, '-m', 'csea_ros.cli.run', '--scenario',
-                        'session_speed_changes', '--set', 'duration_s=15',
+                        'session_speed_changes', '--set', 'duration_s=16',
                         '--set', f'session.events={EVENTS}', '--out', str(out), '--quiet'],
                        env=node_env(domain_id()), cwd=REPO, capture_output=True, text=True,
                        timeout=600)
