@@ -83,6 +83,8 @@ def test_bad_limits_are_refused_with_the_field_named(field: str, value: float) -
 def test_no_shipped_scenario_trips_the_supervisor(name: str) -> None:
     """No false alarm over the whole scenario."""
     sc = load_scenario(name)
+    if sc.session is not None:  # a session runs over the graph only (csea-sim refuses it)
+        pytest.skip(f'{name}: a session scenario (csea-run only; its graph run: README)')
     assert sc.params.safety.enabled
     log = simulate(sc)
     assert not log.faults, log.faults
