@@ -26,6 +26,7 @@ EXECUTABLES = {
     'hardware_bridge': 'csea_ros.nodes.hardware_bridge_node:main',
     'knee_container': 'csea_ros.nodes.container:main',
     'sim_devices': 'csea_ros.nodes.sim_devices_node:main',
+    'example_hlc': 'csea_ros.nodes.example_hlc_node:main',
     'recorder': 'csea_ros.nodes.recorder_node:main',
     'csea-run': 'csea_ros.cli.run:main',
     'csea-analyze': 'csea_ros.cli.analyze:main',

@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / 'csea_ros'
 LAYERS = ('model', 'hardware', 'recording', 'analysis', 'design', 'nodes', 'cli')
 # folders that belong to a layer of the order without being its name
-SAME_LAYER = {'safety': 'model'}
+SAME_LAYER = {'safety': 'model', 'gait': 'model'}
 FOLDERS = (*LAYERS, *SAME_LAYER)
 ROS_FREE = tuple(f for f in FOLDERS if SAME_LAYER.get(f, f) not in ('nodes', 'cli'))
 # Importable from every layer: the package root and its path helpers.

@@ -44,12 +44,15 @@ class Group:
         return len(self.nodes) > 1
 
 
-def arrangement(spec: str, plant: str) -> list[Group]:
+def arrangement(spec: str, plant: str, extra: tuple[str, ...] = ()) -> list[Group]:
     """Every node of the graph in exactly one group; ``plant`` is ``sim_plant`` or
-    ``hardware_bridge``.  The plant's group comes first, the recorder's last; inside a group
-    the plant first and the recorder last (it drains what the others sent before it closes).
-    ValueError with the reason for an unknown node, a node named twice or an empty group."""
-    every = (plant, *GRAPH_NODES)
+    ``hardware_bridge``; ``extra`` nodes (the example high-level controller of a session) run
+    in processes of their own, started before the recorder.  The plant's group comes first,
+    the recorder's last; inside a group the plant first and the recorder last (it drains what
+    the others sent before it closes).  ValueError with the reason for an unknown node, a node
+    named twice or an empty group."""
+    composable = (plant, *GRAPH_NODES)
+    every = (plant, *GRAPH_NODES[:-1], *extra, GRAPH_NODES[-1])
     text = spec.strip()
     if text in PRESETS:
         named = [tuple(plant if n == 'plant' else n for n in g) for g in PRESETS[text]]
@@ -63,9 +66,9 @@ def arrangement(spec: str, plant: str) -> list[Group]:
     seen: list[str] = []
     for g in named:
         for n in g:
-            if n not in every:
+            if n not in composable:
                 raise ValueError(f'--compose {spec!r}: no node {n!r} in this graph (one of '
-                                 f'plant, {", ".join(every)}, or a preset: '
+                                 f'plant, {", ".join(composable)}, or a preset: '
                                  f'{", ".join(PRESETS)})')
             if n in seen:
                 raise ValueError(f'--compose {spec!r}: {n} named twice')

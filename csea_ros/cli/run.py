@@ -141,6 +141,8 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
         wait_for.append('pub:sim/ground_truth:1')
     if lockstep:
         wait_for.append('pub:/clock:2')  # reference + recorder (plus the TimeSources)
+    if scenario.session is not None:
+        wait_for.append('node:example_hlc')
     ready = {
         'reference': ['pub:reference_trajectory:2',
                       'sub:/clock:1' if lockstep else 'sub:joint_states:1'],
@@ -187,6 +189,17 @@ def graph_params(scenario: Scenario, mode: str, mcap: Path, topics: dict[str, st
     # one below the loop: the controller preempts the reference, never the other way round
     doc['/reference']['ros__parameters']['realtime_priority'] = (
         0 if lockstep or realtime_priority <= 1 else realtime_priority - 1)
+    if scenario.session is not None:
+        # the session: the example high-level controller drives the reference's interface, the
+        # reference follows the person's heel strikes from gait_phase
+        from ..gait.person import session_to_mapping
+        ref = doc['/reference']['ros__parameters']
+        ref['high_level'] = {'enabled': True,
+                             'follow_person': bool(scenario.session.follow_person)}
+        ref['ready_when'] = ref['ready_when'] + ['sub:gait_phase:1']
+        doc['/example_hlc'] = {'ros__parameters': {
+            'ready_when': ['sub:high_level/state:1'], 'use_sim_time': lockstep,
+            'plan_yaml': json.dumps(session_to_mapping(scenario.session))}}
     if scenario.plant == 'bridge':
         from ..hardware.can_udp import DEFAULT_GROUP, INTERFACE, free_port
         from ..nodes.hardware_bridge_node import runner_parameters
@@ -323,8 +336,9 @@ def start_group(group: Group, params_file: Path, log_dir: Path, env: dict[str, s
     if group.composed:
         return start_child(group.name, 'csea_ros.nodes.container', params_file, log_dir, env,
                            nice=nice, args=list(group.nodes))
-    return start_child(group.name, COMPOSABLE[group.nodes[0]], params_file, log_dir, env,
-                       nice=nice)
+    name = group.nodes[0]
+    return start_child(group.name, COMPOSABLE.get(name, f'csea_ros.nodes.{name}_node'),
+                       params_file, log_dir, env, nice=nice)
 
 
 # the node names of a csea-run graph (what a second launch on the same domain would meet)
@@ -435,6 +449,8 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     if scenario.plant == 'bridge':
         mode = 'realtime'  # the bridge refuses use_sim_time
     topics = dict(RECORD_TOPICS)
+    if scenario.session is not None:
+        topics['high_level/state'] = 'csea_msgs/msg/HighLevelState'
     if mode != 'lockstep':
         topics.pop('/clock')
     if scenario.plant == 'bridge':
@@ -463,7 +479,8 @@ def run_graph(scenario: Scenario, out_dir: Path, mode: str = 'lockstep',
     bridge = scenario.plant == 'bridge'
 
     plant_name = 'hardware_bridge' if bridge else 'sim_plant'
-    groups = arrangement(compose or DEFAULT_COMPOSE[mode], plant_name)
+    extra = ('example_hlc',) if scenario.session is not None else ()
+    groups = arrangement(compose or DEFAULT_COMPOSE[mode], plant_name, extra)
     plant_group, recorder_group = group_of(groups, plant_name), group_of(groups, 'recorder')
 
     def nice(group: Group) -> int:
@@ -623,6 +640,15 @@ def analyse(mcap: Path, scenario: Scenario) -> tuple[dict, RunLog, Any]:
     run = read_run(mcap)
     cols = run_columns(run, scenario)
     log = RunLog(cols, scenario.params.controller.period_s, scenario)
+    if scenario.session is not None:
+        # a session: cycles from the reference's progress (the cadence changes), per segment
+        from ..gait.session_analysis import session_summary
+        summary = session_summary(cols, scenario.params, scenario.session,
+                                  scenario.stability_limit_rad, scenario.run_duration_s)
+        meta = {'scenario': scenario.name, 'seed': scenario.seed,
+                'duration_s': scenario.run_duration_s,
+                'control_rate_hz': scenario.params.controller.rate_hz, 'samples': len(log)}
+        return {**meta, **summary}, log, run
     return summarise(log), log, run
 
 
@@ -674,7 +700,8 @@ def main(argv: list[str] | None = None) -> int:
     mode = 'realtime' if scenario.plant == 'bridge' else args.mode
     try:
         groups = arrangement(args.compose or DEFAULT_COMPOSE[mode],
-                             'hardware_bridge' if scenario.plant == 'bridge' else 'sim_plant')
+                             'hardware_bridge' if scenario.plant == 'bridge' else 'sim_plant',
+                             ('example_hlc',) if scenario.session is not None else ())
     except ValueError as exc:
         print(f'csea-run: {exc}', file=sys.stderr)
         return EXIT_INPUT
@@ -724,6 +751,18 @@ def main(argv: list[str] | None = None) -> int:
     for f in faults:
         print(f'  FAULT at {f["t_s"]:.3f} s ({f["source"]}): {f["name"]}'
               + (f': {f["reason"]}' if f['reason'] else ''))
+    if 'session' in summary:
+        ses = summary['session']
+        print(f'  session: {ses["cycles_complete"]} of {ses["cycles_walked"]} cycles complete, '
+              f'FSM consistent {ses["fsm_consistent"]}, torque step max '
+              f'{ses["torque_step_max_nm"]:.2f} N m ({ses["torque_step_max_after_events_nm"]:.2f} '
+              'within 0.5 s of an event)')
+        for g in ses['segments']:
+            k = g['knee_error_max_deg']['all']
+            period = g['person_cycle_period_s'] or 0.0
+            print(f'    {g["start_s"]:6.1f} s {g["event"]:8s} {period:4.1f} s '
+                  f'{g["cycles"]:2d} cycles, knee error max '
+                  + ('-' if k is None else f'{k:.2f} deg'))
     if 'plant_time' in summary:
         rt = summary['plant_time']
         print(f'  every plant sample: knee error max {rt["knee_error_max_deg"]:.3f} deg, '
@@ -742,6 +781,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f'  summary: {p}')
     if not args.no_plot:
         print(f'  plot: {plot_log(log, out / "plot.png")}')
+        if scenario.session is not None:
+            from ..gait.session_analysis import session_figure
+            session_figure(log.columns, scenario.session, out / 'session.png')
+            print(f'  session: {out / "session.png"}')
     print(f'  mcap: {result["mcap"]}')
     print(f'  run directory: {out}')
     return EXIT_STABLE if summary['stable'] else EXIT_UNSTABLE

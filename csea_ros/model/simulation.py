@@ -59,7 +59,10 @@ class RunLog:
 def ground_contact_signal(scenario: Scenario, gait: GaitModel | None, ref: ReferenceSamples,
                           t: np.ndarray) -> np.ndarray:
     """Heel strike/stance signal: the gait data's GRF for a gait reference, else the stance
-    fraction of the cycle (a periodic test trajectory), else never."""
+    fraction of the cycle (a periodic test trajectory), else never; a reference that knows its
+    own contact (phase-driven, :mod:`csea_ros.gait`) gives it."""
+    if ref.contact is not None:
+        return np.asarray(ref.contact, dtype=bool)
     if scenario.reference.trajectory == 'gait' and gait is not None:
         return gait.ground_contact(t, scenario.reference.cycle_period_s)
     if math.isfinite(ref.cycle_period_s):
@@ -163,6 +166,13 @@ def prepare_run(scenario: Scenario, gait: GaitModel | None = None,
     rng = np.random.default_rng(scenario.seed)
     load, dist = load_torques(scenario, ref, t, rng)
     contact = ground_contact_signal(scenario, gait, ref, t)
+    if scenario.session is not None and gait is not None:
+        # the person walks its own cadence: load and contact follow it, not the reference
+        from ..gait.person import SimulatedPerson
+        plan = scenario.session
+        person = SimulatedPerson(gait, plan.subject_mass_kg, plan.profile())
+        load = person.load_torque(t) + dist
+        contact = person.contact(t)
     starts_locked = params.controller.fsm.trigger != 'off' and bool(contact[0]) or (
         params.controller.fsm.trigger == 'cycle_time'
         and ref.progress[0] < params.controller.fsm.stance_end_fraction)

@@ -4,7 +4,8 @@ the leg's own signals (ground contact and knee velocity), around
 
     ros2 run csea_ros gait_phase --ros-args --params-file config/nodes/gait_phase.yaml
 
-Topics, QoS, lockstep and real-time behaviour, parameters: ``docs/nodes/gait_phase.md``.
+Topics, QoS, lockstep and real-time behaviour, parameters, the ``event_detector`` (stance from
+the contact flag, the force, the knee's kinematics or the clock): ``docs/nodes/gait_phase.md``.
 """
 from __future__ import annotations
 
@@ -16,7 +17,9 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from ..gait.detectors import DETECTORS, DetectorParams, EventContact, GaitSample
 from ..model.gait_phase import GaitPhaseDetector, GaitPhaseParams
+from ..model.params import ParameterError
 from .common import (
     LOCKSTEP_DEPTH,
     Component,
@@ -51,6 +54,18 @@ class GaitPhaseNode(Node):
             'when the phase or the cycle count changes and on the samples stamped on a grid of '
             '1 / lockstep_rate_hz (Hz); 0 = one per joint state',
             type=ParameterType.PARAMETER_DOUBLE, read_only=True))
+        self.declare_parameter('event_detector', DETECTOR, ParameterDescriptor(
+            description='contact+knee_velocity (the contact flag), contact (force, hysteresis, '
+            'debounce), kinematic (knee angle and rate), time', read_only=True,
+            type=ParameterType.PARAMETER_STRING))
+        kind = str(self.get_parameter('event_detector').value)
+        self.detector_name = kind
+        self.events: EventContact | None = None
+        if kind != DETECTOR:
+            if kind not in DETECTORS or kind == 'reference':
+                raise ParameterError(f"event_detector: one of {DETECTOR}, contact, kinematic, "
+                                     f"time; got {kind!r}")
+            self.events = EventContact(DetectorParams(kind).validate())
         self.lockstep = bool(self.get_parameter('lockstep').value)
         rate, ls_rate = (require_nonnegative(n, self.get_parameter(n).value)
                          for n in ('realtime_rate_hz', 'lockstep_rate_hz'))
@@ -107,8 +122,17 @@ class GaitPhaseNode(Node):
 
     def _update(self, ns: int, state: JointState, contact: GroundContact) -> None:
         try:
-            knee_velocity = float(state.velocity[list(state.name).index('knee')])
-            est = self.detector.update(ns * 1e-9, bool(contact.contact), knee_velocity)
+            knee = list(state.name).index('knee')
+            knee_velocity = float(state.velocity[knee])
+            in_contact = bool(contact.contact)
+            if self.events is not None:
+                p = self.events.detector.p if hasattr(self.events.detector, 'p') else None
+                force = float(contact.vertical_force)
+                if force <= 0.0 and p is not None:  # no force measured: a foot switch
+                    force = 2.0 * p.on_threshold_n if in_contact else 0.0
+                in_contact = self.events.update(GaitSample(
+                    ns * 1e-9, force, float(state.position[knee]), knee_velocity))
+            est = self.detector.update(ns * 1e-9, in_contact, knee_velocity)
         except (ValueError, IndexError) as exc:
             self.get_logger().warning(f'sample ignored: {exc}', throttle_duration_sec=1.0)
             return
@@ -122,7 +146,7 @@ class GaitPhaseNode(Node):
         msg.progress = float(est.progress)
         msg.cycle_period_s = float(est.cycle_period_s)
         msg.cycle_count = int(est.cycle_count)
-        msg.detector = DETECTOR
+        msg.detector = self.detector_name
         self.pub.publish(msg)
 
 
