@@ -195,6 +195,7 @@ class ImpedanceController:
         self.torque_limit_override: float | None = None
         # asked when the FSM enters stance: (t_s, actuator error, velocity) -> lock allowed
         self.lock_guard: Callable[[float, float, float], bool] | None = None
+        self._lock_refused = False  # the guard refused this stance's lock
         self.fsm = BrakeStateMachine(c.fsm)
         self._ahead_key: tuple | None = None
         self._ahead: tuple = ([], [], [], [])
@@ -252,6 +253,10 @@ class ImpedanceController:
         angle, velocity, ff, states = self._ahead
         if not self.brake_allowed:
             states = [self._law_state(x) for x in states]
+        elif self._lock_refused:  # this stance only: the next one may lock again
+            first_swing = next((i for i, x in enumerate(states) if x != FsmState.STANCE),
+                               len(states))
+            states = [int(FsmState.SWING_EXTENSION)] * first_swing + list(states[first_swing:])
         return DeviceLaw((ahead.first_ns - t_ns) * 1e-9, ahead.spacing_ns * 1e-9,
                          [ref.actuator[0], *angle], [ref.actuator[1], *velocity], [ff0, *ff],
                          [law_state, *states], stiffness, damping,
@@ -259,9 +264,9 @@ class ImpedanceController:
                          measured_friction)
 
     def _law_state(self, state: int) -> int:
-        """The state the law carries: stance without the brake (the supervisor's NO_BRAKE) is
-        held by impedance with the swing-extension gains."""
-        if state == FsmState.STANCE and not self.brake_allowed:
+        """The state the law carries: stance without the brake (the supervisor's NO_BRAKE, or a
+        lock refused for this stance) is held by impedance with the swing-extension gains."""
+        if state == FsmState.STANCE and (not self.brake_allowed or self._lock_refused):
             return int(FsmState.SWING_EXTENSION)
         return state
 
@@ -316,12 +321,13 @@ class ImpedanceController:
         e_k = meas.knee_angle - ref.knee[0]
         # a lock at heel strike (from swing) asks the guard; the stance a run starts in does
         # not (the brake already holds there)
-        if state == FsmState.STANCE and before in (FsmState.SWING_FLEXION,
-                                                   FsmState.SWING_EXTENSION) \
+        if state != FsmState.STANCE:
+            self._lock_refused = False
+        elif before in (FsmState.SWING_FLEXION, FsmState.SWING_EXTENSION) \
                 and self.brake_allowed \
                 and self.lock_guard is not None and not self.lock_guard(t_s, e_a, velocity):
-            self.brake_allowed = False  # refused far off: impedance holds this stance
-        if state == FsmState.STANCE and self.brake_allowed:
+            self._lock_refused = True  # refused far off: impedance holds this stance
+        if state == FsmState.STANCE and self.brake_allowed and not self._lock_refused:
             self.blend.hold(e_a)
             law = self.plan(state, ref, ahead, t_ns)
             return ControlOutput(0.0, True, state, 0.0, 0.0, 0.0, 0.0, spring, velocity, e_a,

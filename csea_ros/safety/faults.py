@@ -50,7 +50,8 @@ REACTION: dict[Fault, Reaction] = {
     Fault.MOTOR_THERMAL: Reaction.CURRENT_LIMITED,
     Fault.TRACKING_ERROR: Reaction.PASSIVE,
     Fault.BRAKE_SLIP: Reaction.NO_BRAKE,
-    Fault.BRAKE_REFUSED: Reaction.NO_BRAKE,
+    # the refusal itself is the reaction (impedance holds that stance); latched for the record
+    Fault.BRAKE_REFUSED: Reaction.NONE,
 }
 
 

@@ -101,8 +101,8 @@ def test_a_reference_stall_past_the_stale_limit_latches_and_the_run_says_so(
         tmp_path: Path) -> None:
     """A stall that outlasts the trajectory (1 s) degrades passively; a gap past the
     supervisor's stale limit (2 s) latches STALE_REFERENCE: the rest of the run stays passive,
-    the summary says stable: false and names the fault, csea-run exits 1, and the recording before it is
-    complete."""
+    the summary says stable: false and names the fault, csea-run exits 1, and the recording
+    before it is complete."""
     s = _run(tmp_path, 6, 'reference:3.5:1:4.0:1.0', exit_code=1)
     assert s['stable'] is False
     names = [f['name'] for f in s['faults']]

@@ -205,6 +205,13 @@ def test_fault_case(case: Case) -> None:
             return  # the injected brake is stuck: the command is what counts, not the plant
         tail = slice(k + 50, None)  # the hand-over: the brake lets go within 50 ms
         assert not np.any(log['brake_engage'][tail]), 'the brake was used after NO_BRAKE'
+    elif case.fault == Fault.BRAKE_REFUSED and 'stuck' not in case.name:
+        # that stance is held by impedance (no brake), the next heel strike locks again
+        state = log['fsm_state']
+        end = k + int(np.argmax(state[k:] != 1))  # the end of the refused stance
+        assert end > k + 100 and not np.any(log['brake_engage'][k:end])
+        nxt = end + int(np.argmax(state[end:] == 1))
+        assert nxt > end and np.any(log['brake_engage'][nxt:nxt + 300]), 'never locked again'
     elif reaction == Reaction.CURRENT_LIMITED:
         sp = log.scenario.params
         limit = (sp.safety.motor_continuous_current_a * sp.actuator.gear_ratio
