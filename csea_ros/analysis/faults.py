@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ..safety.faults import Fault
+from ..safety.faults import REACTION, Fault, Reaction
 from .bag import Run, TopicNotFoundError
 
 ERROR_LEVEL = 2  # diagnostic_msgs/DiagnosticStatus.ERROR
@@ -67,3 +67,13 @@ def recorded_faults(run: Run) -> list[dict[str, Any]]:
     except (TopicNotFoundError, IndexError):
         pass
     return out
+
+
+def acts(fault: dict[str, Any]) -> bool:
+    """The fault changed what the device did (a degraded or passive reaction, or another
+    node's ERROR); a refused brake lock is only recorded (impedance held that stance)."""
+    code = fault.get('code')
+    if code is None:
+        return True
+    return code not in Fault._value2member_map_ or REACTION.get(Fault(code), Reaction.PASSIVE) \
+        > Reaction.NONE

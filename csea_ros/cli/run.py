@@ -740,11 +740,12 @@ def main(argv: list[str] | None = None) -> int:
         if rt['knee_error_max_deg'] is None or rt['knee_error_max_deg'] >= limit or \
                 rt['actuator_error_max_deg'] >= limit:
             summary['stable'] = False
-    from ..analysis.faults import recorded_faults
+    from ..analysis.faults import acts, recorded_faults
     faults = recorded_faults(run)
-    if faults:  # a latched fault: the run is not the scenario's, whatever the errors
+    if faults:
         summary['faults'] = faults
-        summary['stable'] = False
+        if any(acts(f) for f in faults):  # degraded or passive: not the scenario's run
+            summary['stable'] = False
     from ..analysis.plots import plot_log
     from ..analysis.report import format_summary
     print(format_summary(summary))

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 # the supervisor is part of the model layer (pure; csea_ros.safety imports only model code)
+from ..safety.faults import REACTION, Fault, Reaction
 from ..safety.supervised import SupervisedController
 from ..safety.supervisor import Supervisor
 from .control import ControlOutput, ImpedanceController, Measurement, ReferencePoint
@@ -302,9 +303,11 @@ def summarise(log: RunLog) -> dict:
     meta = {'scenario': sc.name, 'seed': sc.seed, 'duration_s': sc.run_duration_s,
             'control_rate_hz': sc.params.controller.rate_hz, 'samples': len(log)}
     out = {**meta, **summary}
-    if log.faults:  # a latched fault: the run is not the scenario's (README, safety)
+    if log.faults:
         out['faults'] = log.faults
-        out['stable'] = False
+        # degraded or passive: not the scenario's run (a refused lock is only recorded)
+        if any(REACTION[Fault(f['code'])] > Reaction.NONE for f in log.faults):
+            out['stable'] = False
     return out
 
 

@@ -47,6 +47,8 @@ class Supervisor:
         self.knee_range = (load.knee_min_rad + sp.range_margin_rad,
                            load.knee_max_rad - sp.range_margin_rad)
         self.max_actuator_velocity = sp.max_motor_speed_rad_per_s / params.actuator.gear_ratio
+        self.lock_tolerance_rad = params.controller.brake_engage_tolerance_rad
+        self.lock_max_speed_rad_per_s = params.controller.brake_engage_max_speed_rad_per_s
         self.gear_ratio = params.actuator.gear_ratio
         self.torque_constant = params.motor.torque_constant_nm_per_a
         self.continuous_torque_nm = (sp.motor_continuous_current_a * self.gear_ratio
@@ -181,9 +183,14 @@ class Supervisor:
                                             f'({sp.motor_continuous_current_a:g} A)')
         if x.brake_holding:
             self._tracking_since = None
-            if self._holding_since is None:
+            # the device locks only near its setpoint and slow (its guard, device_law.py): the
+            # lock counts from the first such period, its position after the brake settled
+            if self._holding_since is None and \
+                    abs(x.actuator_error) <= self.lock_tolerance_rad and \
+                    abs(x.actuator_velocity) <= self.lock_max_speed_rad_per_s:
                 self._holding_since, self._lock_angle = t, None
-            if self._lock_angle is None and t - self._holding_since >= sp.brake_settle_s:
+            if self._holding_since is not None and self._lock_angle is None and \
+                    t - self._holding_since >= sp.brake_settle_s:
                 self._lock_angle = x.actuator_angle
             if self.check_brake_slip and self._lock_angle is not None and \
                     abs(x.actuator_angle - self._lock_angle) > sp.brake_slip_rad:
