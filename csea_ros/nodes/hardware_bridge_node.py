@@ -41,10 +41,11 @@ from ..hardware.sim_epos import SimEpos
 from ..hardware.sim_imu import SimRazor
 from ..hardware.units import DriveScaling
 from ..model.device_law import DeviceLawConfig, LawEvaluator
-from ..model.params import ParameterError
+from ..model.params import ParameterError, SystemParams
 from ..model.plant_io import axis_angle_quaternion, measured_efforts
 from ..model.scenario import Scenario, load_scenario, parse_set
 from ..model.simulation import RunSetup, prepare_run
+from ..safety.supervisor import Supervisor, SupervisorInput
 from .common import (
     Component,
     ModelParameters,
@@ -177,6 +178,11 @@ PARAMS: tuple[Param, ...] = (
        1.0, 5000.0),
     _p('spring_stiffness_nm_per_rad', 269.95, 'k_s for the knee effort k_s (th_a - th_knee) '
        '(N m/rad, measured, section 7.3)', 1.0, 1e5),
+    _p('safety.enabled', True, 'the last line: the safety supervisor\'s range, velocity and '
+       'spring limits on the bridge\'s own feedback latch the safe state (cause supervisor)'),
+    _p('safety.knee_min_rad', -1.5708, 'knee range, low end (rad; the rig: the pendulum\'s '
+       'stops; simulated devices: the scenario\'s)', -3.2, 3.2),
+    _p('safety.knee_max_rad', 1.5708, 'knee range, high end (rad)', -3.2, 3.2),
     _p('publish_ground_contact', False, 'publish ground_contact (simulated: the scenario, '
        'else false)'),
     _p('diagnostics_rate_hz', 10.0, '/diagnostics rate (Hz), plus at once on every change of '
@@ -588,6 +594,7 @@ class HardwareBridgeNode(Node):
             if abs(rate - float(self.values['control_rate_hz'])) > 1e-9:
                 self.get_logger().warning(f'control_rate_hz {self.values["control_rate_hz"]} '
                                           f'differs from the scenario rate {rate}')
+        self.supervisor = self._make_supervisor() if self.values['safety.enabled'] else None
         self.duration_limit_s = (float(self.values['sim.duration_s'])
                                  if self.simulated and self.values['sim.duration_s'] > 0 else 0.0)
 
@@ -607,6 +614,7 @@ class HardwareBridgeNode(Node):
             self.stiffness))
         self._pending: tuple | None = None  # (law or None, stamp) for the loop thread
         self._bad_command: str | None = None
+        self._sup_in = SupervisorInput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
         # the command's age in the loop's running time (a stall of the bridge itself is not the
         # controller's silence: its commands are queued in DDS until the bridge wakes)
         self._cmd_age = InputAge(self.period_s,
@@ -790,6 +798,48 @@ class HardwareBridgeNode(Node):
 
     _imu_bad_seen = 0
 
+    def _make_supervisor(self) -> Supervisor:
+        """The model's supervisor on the bridge's own feedback: simulated, the scenario's
+        parameters; on the rig, the defaults with this drive's gear and the knee range
+        ``safety.*`` (no tracking, current or stance checks: the controller's)."""
+        if self.setup is not None:
+            params = self.setup.scenario.params
+        else:
+            v = self.values
+            base = SystemParams()
+            params = dataclasses.replace(
+                base,
+                actuator=dataclasses.replace(base.actuator, gear_ratio=v['drive.gear_ratio'],
+                                             stiffness_nm_per_rad=self.stiffness),
+                motor=dataclasses.replace(
+                    base.motor, torque_constant_nm_per_a=v['drive.torque_constant_nm_per_a']),
+                load=dataclasses.replace(base.load, knee_min_rad=v['safety.knee_min_rad'],
+                                         knee_max_rad=v['safety.knee_max_rad']),
+                controller=dataclasses.replace(base.controller, rate_hz=1.0 / self.period_s))
+            params.validate()
+        sup = Supervisor(params)
+        sup.check_brake_slip = False  # the brake's state is the drive output, not measured
+        return sup
+
+    def _check_limits(self, now: float, fb: Any, est: ShankEstimate, torque: float) -> None:
+        """The supervisor's limits on this period's feedback (the last line behind the
+        controller's own supervisor): a new violation latches the cause ``supervisor``."""
+        sup = self.supervisor
+        if sup is None:
+            return
+        x = self._sup_in
+        x.t_s = now
+        x.knee_angle = est.angle_rad
+        x.actuator_angle = fb.actuator_angle_rad
+        x.actuator_velocity = fb.actuator_velocity_rad_s
+        x.spring_torque = self.stiffness * (fb.actuator_angle_rad - est.angle_rad)
+        x.torque_command = 0.0  # the drive limits its current itself
+        x.brake_holding = bool(self.brake is not None and self.brake.commanded_engaged)
+        sup.check(x)
+        if sup.latched and 'supervisor' not in self.faults:
+            self._latch('supervisor', '; '.join(f'{f.name.lower()}: {r}'
+                                                for f, r in sup.latched.items()))
+
     def _check_causes(self, now: float) -> None:
         """Latch every present cause (called each period under the io lock)."""
         if self._estop:
@@ -891,6 +941,7 @@ class HardwareBridgeNode(Node):
         if fb is not None:
             self._last_fb = fb
         if fb is not None and fb.fresh and est is not None:
+            self._check_limits(now, fb, est, 0.0)
             self._publish_state(stamp, fb, est)
         if est is not None and est.sample_seq != self._imu_seq:  # each IMU sample once (50 Hz)
             self._imu_seq = est.sample_seq
@@ -1064,6 +1115,9 @@ class HardwareBridgeNode(Node):
         if cause.startswith('imu'):
             problem = self._imu_problem(now)
             return problem[1] if problem is not None else None
+        if cause == 'supervisor' and self.supervisor is not None:
+            still = self.supervisor.persisting()
+            return '; '.join(f'{f.name.lower()}: {r}' for f, r in still.items()) or None
         if cause == 'drive':
             hb = drive.last_heartbeat_age_s
             if hb is None or hb > self.cfg.epos.heartbeat_consumer_time_s:
@@ -1117,6 +1171,8 @@ class HardwareBridgeNode(Node):
                     self.get_logger().warning(f'reset_fault ({reason}) {response.message}')
                     return response
             cleared = ', '.join(self.faults)
+            if self.supervisor is not None:
+                self.supervisor.reset()
             self.faults.clear()
             self._faults_changed = True
             self._imu_bad_seen = 0

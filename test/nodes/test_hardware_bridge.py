@@ -536,3 +536,24 @@ def test_closed_loop_with_controller_and_reference_tracks_like_sim_plant(
           f'{period * 1e3:g} ms)')
     assert np.isfinite(bridge_err)
     assert bridge_err <= sim_err + tol, (bridge_err, sim_err, tol)
+
+
+@pytest.mark.fault
+def test_the_supervisor_is_the_bridges_last_line() -> None:
+    """The bridge checks the supervisor's range, velocity and spring limits on its own feedback:
+    with the knee's range narrowed to +-0.6 deg (the margin inside the bench's +-90 deg stops)
+    the hold's 1.5 deg swing latches the cause ``supervisor`` naming ``range_of_motion``; the
+    reset is refused while the knee is outside (or accepted once it is back inside)."""
+    args = dict(BRIDGE_ARGS, **{'can.channel': f'bridge-sup-{os.getpid()}',
+                                'sim.set': '[params.safety.range_margin_rad=1.56]'})
+    with bridge_process(args) as (_proc, probe):
+        probe.torque, probe.brake, probe.sending = 0.0, False, True
+        t0 = time.monotonic()
+        st = wait_for(lambda: (s := probe.status('safe state', t0)) is not None
+                      and s.level == DiagnosticStatus.ERROR and 'range_of_motion' in s.message
+                      and s, 10.0, 'ERROR naming range_of_motion')
+        assert 'supervisor' in st.message and 'outside' in st.message
+        # joint_states go on in the safe state (the encoder and the IMU are read)
+        first = probe.latest_js()
+        time.sleep(0.3)
+        assert probe.latest_js() is not first
