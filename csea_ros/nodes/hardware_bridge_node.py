@@ -200,6 +200,8 @@ PARAMS: tuple[Param, ...] = (
     _p('sim.set', [''], 'simulated devices: key=value overrides of sim.scenario'),
     _p('sim.duration_s', 0.0, 'simulated devices: stop (exit 0) after this simulated time (s); '
        '0 = run until stopped', 0.0, 36000.0),
+    _p('sim.inject_at_start', '', 'simulated devices, tests: a ~/sim/inject fault name injected '
+       'as the loop starts (a drive fault at start-up); empty: none'),
 )
 
 
@@ -707,6 +709,9 @@ class HardwareBridgeNode(Node):
             return
         self._t_start = time.monotonic()  # the IMU's start-up grace counts from here
         self.get_logger().info('loop started')
+        fault = str(self.values['sim.inject_at_start']).strip()
+        if fault and self.sim is not None:
+            self.get_logger().warning(f'sim.inject_at_start: {self.sim.inject(fault)}')
         self._thread.start()
 
     def _scenario_setup(self) -> RunSetup:

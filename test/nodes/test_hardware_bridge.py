@@ -557,3 +557,28 @@ def test_the_supervisor_is_the_bridges_last_line() -> None:
         first = probe.latest_js()
         time.sleep(0.3)
         assert probe.latest_js() is not first
+
+
+@pytest.mark.fault
+def test_a_drive_fault_at_start_up_ends_the_run_on_time_with_the_encoder_published() -> None:
+    """An over-current EMCY as the loop starts: the drive's power stage is off (no current), the
+    safe state names the fault, joint_states keep coming from the encoder (a SYNC without a
+    setpoint each period, which also keeps the simulated shaft's time), and the run ends on
+    time by itself (exit 0): no hang, no heartbeat loss at start-up."""
+    args = dict(BRIDGE_ARGS, **{'can.channel': f'bridge-start-{os.getpid()}',
+                                'sim.inject_at_start': 'overcurrent', 'sim.duration_s': '8.0'})
+    t_start = time.monotonic()
+    with bridge_process(args) as (proc, probe):
+        st = wait_for(lambda: (s := probe.status('safe state')) is not None
+                      and s.level == DiagnosticStatus.ERROR and 'over-current' in s.message
+                      and s, 10.0, 'ERROR naming the over-current')
+        assert st is not None
+        first = probe.latest_js()
+        time.sleep(0.3)
+        assert probe.latest_js() is not first, 'joint_states stopped in the drive fault'
+        assert probe.latest_js().effort[1] == pytest.approx(0.0, abs=0.05)  # no current
+        assert 'heartbeat' not in st.message
+        code = proc.wait(timeout=30)
+        assert code == 0
+        # the loop starts within seconds; 8 s of run + 2 s of wall-clock grace at the latest
+        assert time.monotonic() - t_start < 8.0 + 2.0 + 15.0
