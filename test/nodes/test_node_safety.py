@@ -283,3 +283,49 @@ def test_estop_latches_and_the_reset_service_refuses_while_it_persists(
     assert ControllerState.FAULT_BAD_INPUT in client.states[-1].faults_latched
     assert call_reset()[0]
     assert proc.poll() is None
+
+
+@pytest.mark.fault
+def test_a_flood_of_joint_states_is_absorbed_and_the_newest_answered(
+        supervised_controller) -> None:
+    """3000 joint states as fast as a publisher can send them (best effort, keep-last-1 at the
+    controller): it answers at most one command per sample, stays alive, latches nothing, and
+    answers the newest sample once the flood is over."""
+    client, proc = supervised_controller
+    client.spin(1.0)  # discovery
+    client.commands.clear()
+    sent = 3000
+    last = 0
+    for _ in range(sent):
+        t = max(last + 1, time.time_ns())  # stamped as sent (fresh), newer every time
+        last = t
+        js = JointState(name=['knee', 'actuator'], position=[0.1, 0.2], velocity=[0.0, 0.0],
+                        effort=[0.0, 0.0])
+        js.header.stamp.sec, js.header.stamp.nanosec = divmod(t, 1_000_000_000)
+        gc = GroundContact(contact=False)
+        gc.header.stamp = js.header.stamp
+        client.pub_gc.publish(gc)
+        client.pub_js.publish(js)
+    client.spin(0.5)
+    flood_answers = len(client.commands)
+    assert proc.poll() is None
+    assert flood_answers <= sent
+    # after the flood: a fresh sample is answered (a few tries: a sample the controller takes
+    # up more than max_state_age_s late is rightly left unanswered)
+    answered = False
+    for _ in range(20):
+        t = time.time_ns()
+        js = JointState(name=['knee', 'actuator'], position=[0.1, 0.2], velocity=[0.0, 0.0],
+                        effort=[0.0, 0.0])
+        js.header.stamp.sec, js.header.stamp.nanosec = divmod(t, 1_000_000_000)
+        gc = GroundContact(contact=False)
+        gc.header.stamp = js.header.stamp
+        client.pub_gc.publish(gc)
+        client.pub_js.publish(js)
+        client.spin(0.1)
+        if any(c.header.stamp.sec * 1_000_000_000 + c.header.stamp.nanosec == t
+               for c in client.commands):
+            answered = True
+            break
+    assert answered, 'no fresh sample answered after the flood'
+    assert all(not s.faults_latched for s in client.states[-5:])
