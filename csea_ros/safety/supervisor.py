@@ -17,6 +17,7 @@ from .oscillation import StanceOscillationDetector
 from .thermal import MotorThermal, motor_current_a
 
 KNEE_VELOCITY_WINDOW_S = 0.05  # knee velocity from the angle over this (IMU noise averages out)
+STALL_RECOVERY_GRACE_S = 1.5  # after a controller stall: no tracking fault while it recovers
 
 
 @dataclass
@@ -74,6 +75,7 @@ class Supervisor:
         self.knee_velocity = 0.0
         self.current_a = 0.0
         self._last_t: float | None = None
+        self._tracking_grace_until = -math.inf
 
     # -- the reaction -------------------------------------------------------------------------
     @property
@@ -132,6 +134,9 @@ class Supervisor:
             self._holding_since = self._lock_angle = self._tracking_since = None
             self._since.clear()
             self._knee.clear()
+            # the device blends the law back in from its fallback: the error that the stall
+            # left is not a tracking fault while it does (issue 9's recovery, about 1 s)
+            self._tracking_grace_until = t + STALL_RECOVERY_GRACE_S
         self._last_t = t
         values = (x.knee_angle, x.actuator_angle, x.actuator_velocity, x.spring_torque,
                   x.torque_command, x.actuator_error)
@@ -199,7 +204,8 @@ class Supervisor:
                     f'deg while the brake holds')
         else:
             self._holding_since, self._lock_angle = None, None
-            if x.controlling and abs(x.actuator_error) > sp.max_tracking_error_rad:
+            if x.controlling and t >= self._tracking_grace_until and \
+                    abs(x.actuator_error) > sp.max_tracking_error_rad:
                 if self._tracking_since is None:
                     self._tracking_since = t
                 if t - self._tracking_since >= sp.tracking_error_time_s - 1e-12:

@@ -95,8 +95,11 @@ def test_a_stall_past_the_horizon_falls_back_passively_and_recovers(tmp_path: Pa
     rt = s['plant_time']
     print(json.dumps(rt), s.get('faults'))
     lo, hi = (math.degrees(sc.params.load.knee_min_rad), math.degrees(sc.params.load.knee_max_rad))
-    assert lo < rt['knee_angle_range_deg'][0] and rt['knee_angle_range_deg'][1] < hi
-    faults = {f['name'] for f in s.get('faults', [])}
+    # pressing on a stop: its compliance, the stance's 25 N m / 5000 N m/rad = 0.29 deg
+    give = math.degrees(25.0 / sc.params.load.stop_stiffness_nm_per_rad)
+    assert lo - give < rt['knee_angle_range_deg'][0] and rt['knee_angle_range_deg'][1] < hi
+    # a refused lock is only recorded (that stance held by impedance)
+    faults = {f['name'] for f in s.get('faults', [])} - {'brake_refused'}
     if faults:
         assert faults <= {'actuator_velocity', 'knee_velocity', 'range_of_motion'}, faults
         assert s['stable'] is False
