@@ -1065,17 +1065,9 @@ class EposDriver:
         assert timeout_s is not None
         with self._io_lock:
             self._send_rpdo(setpoint)
-            seq = self._transmit_sync(waiting=True)
-            deadline = time.monotonic() + timeout_s
+            complete, fresh = self._sync_and_wait(timeout_s)
             with self._fb_cond:
-                while self._complete is None or self._complete[0] != seq:
-                    remaining = deadline - time.monotonic()
-                    if remaining <= 0:
-                        break
-                    self._fb_cond.wait(remaining)
-                self._waiting_seq = None
-                complete = self._complete
-                fresh = complete is not None and complete[0] == seq and not self._resync
+                fresh = fresh and not self._resync
                 self._resync = False
         if fresh:
             self._missed_feedback = 0
@@ -1104,17 +1096,7 @@ class EposDriver:
         self.keep_alive()
         try:
             with self._io_lock:
-                seq = self._transmit_sync(waiting=True)
-                deadline = time.monotonic() + timeout_s
-                with self._fb_cond:
-                    while self._complete is None or self._complete[0] != seq:
-                        remaining = deadline - time.monotonic()
-                        if remaining <= 0:
-                            break
-                        self._fb_cond.wait(remaining)
-                    self._waiting_seq = None
-                    complete = self._complete
-                    fresh = complete is not None and complete[0] == seq
+                complete, fresh = self._sync_and_wait(timeout_s)
         except can.CanError:
             return None
         if complete is None or not fresh:
@@ -1124,6 +1106,21 @@ class EposDriver:
         if abs(feedback.velocity_rpm) > self.config.max_speed_rpm:
             return None
         return feedback
+
+    def _sync_and_wait(self, timeout_s: float) -> tuple[Any, bool]:
+        """One SYNC, then wait up to ``timeout_s`` for the TPDOs that answer it: (the newest
+        complete feedback, whether it answers this SYNC).  Caller holds the io lock."""
+        seq = self._transmit_sync(waiting=True)
+        deadline = time.monotonic() + timeout_s
+        with self._fb_cond:
+            while self._complete is None or self._complete[0] != seq:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    break
+                self._fb_cond.wait(remaining)
+            self._waiting_seq = None
+            complete = self._complete
+            return complete, complete is not None and complete[0] == seq
 
     def _transmit_sync(self, waiting: bool = False) -> int:
         """Send one SYNC and register it as awaiting TPDO1 and TPDO2; returns its number."""

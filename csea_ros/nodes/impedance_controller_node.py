@@ -237,6 +237,7 @@ class ImpedanceControllerNode(Node):
                   ) -> ResetFault.Response:
         """Clear the latched faults; refused (nothing changes) while a cause persists."""
         response.success, response.message = self.supervisor.reset()
+        self._latched_seen = tuple(int(f) for f in self.supervisor.latched)
         text = f'reset_fault ({request.reason or "no reason given"}): {response.message}'
         if response.success:  # (rclpy: one severity per call site)
             self.get_logger().info(text)
@@ -499,7 +500,11 @@ class ImpedanceControllerNode(Node):
     def _note_latches(self, t_ns: int) -> None:
         """A fault latched in this step: logged once and on /diagnostics at once."""
         self._diag_stamp_ns = t_ns
-        now = tuple(int(f) for f in self.supervisor.latched)
+        latched = self.supervisor.latched
+        # every period: latches only grow between resets, so the count tells a change
+        if len(latched) == len(self._latched_seen):
+            return
+        now = tuple(int(f) for f in latched)
         if now != self._latched_seen:
             new = [f for f in self.supervisor.latched if int(f) not in self._latched_seen]
             self._latched_seen = now

@@ -81,6 +81,16 @@ class _Client:
         self.get_cli = self.node.create_client(GetParameters,
                                                '/impedance_controller/get_parameters')
 
+    def publish_sample(self, t_ns: int, knee: float = 0.1) -> None:
+        """A ground contact and a joint state stamped ``t_ns`` (the controller's inputs)."""
+        js = JointState(name=['knee', 'actuator'], position=[knee, 0.2], velocity=[0.0, 0.0],
+                        effort=[0.0, 0.0])
+        js.header.stamp.sec, js.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        gc = GroundContact(contact=False)
+        gc.header.stamp = js.header.stamp
+        self.pub_gc.publish(gc)
+        self.pub_js.publish(js)
+
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
@@ -233,14 +243,7 @@ def test_estop_latches_and_the_reset_service_refuses_while_it_persists(
 
     def feed(n: int, knee: float = 0.1) -> None:
         for _ in range(n):
-            now = node.get_clock().now().to_msg()
-            js = JointState(name=['knee', 'actuator'], position=[knee, 0.2],
-                            velocity=[0.0, 0.0], effort=[0.0, 0.0])
-            js.header.stamp = now
-            gc = GroundContact(contact=False)
-            gc.header.stamp = now
-            client.pub_gc.publish(gc)
-            client.pub_js.publish(js)
+            client.publish_sample(node.get_clock().now().nanoseconds, knee)
             client.spin(0.01)
 
     def call_reset() -> tuple[bool, str]:
@@ -299,13 +302,7 @@ def test_a_flood_of_joint_states_is_absorbed_and_the_newest_answered(
     for _ in range(sent):
         t = max(last + 1, time.time_ns())  # stamped as sent (fresh), newer every time
         last = t
-        js = JointState(name=['knee', 'actuator'], position=[0.1, 0.2], velocity=[0.0, 0.0],
-                        effort=[0.0, 0.0])
-        js.header.stamp.sec, js.header.stamp.nanosec = divmod(t, 1_000_000_000)
-        gc = GroundContact(contact=False)
-        gc.header.stamp = js.header.stamp
-        client.pub_gc.publish(gc)
-        client.pub_js.publish(js)
+        client.publish_sample(t)
     client.spin(0.5)
     flood_answers = len(client.commands)
     assert proc.poll() is None
@@ -315,13 +312,7 @@ def test_a_flood_of_joint_states_is_absorbed_and_the_newest_answered(
     answered = False
     for _ in range(20):
         t = time.time_ns()
-        js = JointState(name=['knee', 'actuator'], position=[0.1, 0.2], velocity=[0.0, 0.0],
-                        effort=[0.0, 0.0])
-        js.header.stamp.sec, js.header.stamp.nanosec = divmod(t, 1_000_000_000)
-        gc = GroundContact(contact=False)
-        gc.header.stamp = js.header.stamp
-        client.pub_gc.publish(gc)
-        client.pub_js.publish(js)
+        client.publish_sample(t)
         client.spin(0.1)
         if any(c.header.stamp.sec * 1_000_000_000 + c.header.stamp.nanosec == t
                for c in client.commands):
